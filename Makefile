@@ -1,0 +1,24 @@
+# The two set-up commands of a fresh machine are `make demo` and `make test` (see README).
+PYTHON ?= python3.11
+VENV   ?= .venv
+BIN     = $(VENV)/bin
+
+.PHONY: demo test test-vcan bench clean
+
+$(BIN)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[test]'
+	touch $@
+
+demo: $(BIN)/.installed
+	$(BIN)/rtloop casestudy --out out/casestudy
+
+test: $(BIN)/.installed
+	$(BIN)/python -m pytest
+
+bench: $(BIN)/.installed
+	$(BIN)/python -m bench.run --out out/bench.json $(BENCH)
+
+clean:
+	rm -rf $(VENV) out build *.egg-info

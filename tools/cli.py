@@ -1,0 +1,65 @@
+"""The `rtloop` command: one subcommand per module of `tools/`.
+
+Each subcommand module defines ``HELP`` (one line), ``add_arguments(parser)`` and
+``run(args) -> int``. Library errors (``ValueError``, ``OSError`` and the HAL's
+errors) become one line on stderr and exit code 2; ``--verbose`` shows the traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import traceback
+from collections.abc import Sequence
+
+# name -> module; add a line here to add a subcommand.
+SUBCOMMANDS: dict[str, str] = {
+    "casestudy": "tools.casestudy",
+    "gains": "tools.gains",
+}
+
+EXIT_OK = 0
+EXIT_FAILURE = 1
+EXIT_USAGE = 2
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rtloop",
+        description="Real-time controller with a HAL: Tomei's adaptive PD and Petriu's AGV.",
+    )
+    parser.add_argument("--verbose", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, module_name in SUBCOMMANDS.items():
+        module = importlib.import_module(module_name)
+        p = sub.add_parser(
+            name,
+            help=module.HELP,
+            description=module.__doc__,
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        p.add_argument("--verbose", action="store_true", help="show tracebacks on errors")
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        code = int(args._run(args))
+    except KeyboardInterrupt:
+        print("rtloop: interrupted", file=sys.stderr)
+        return 130
+    except (ValueError, OSError, LookupError, RuntimeError) as exc:
+        if args.verbose:
+            traceback.print_exc()
+        print(f"rtloop {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
