@@ -1,0 +1,90 @@
+"""Tomei's adaptive PD regulator, eqs. (19)-(20), for a general parameter vector or the payload."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import NamedTuple
+
+from control.robot import Matrix, Vector
+from control.tomei3 import Tomei3
+from control.types import (NO_LIMIT, JointMeasurement, TorqueCommand, TorqueLimiter,
+                           check_gains, check_positive)
+
+
+class APDState(NamedTuple):
+    parameter_estimate: Vector  # p^
+
+
+class AdaptivePD:
+    """Adaptive PD with gravity-parameter adaptation (Tomei 1991, eqs. 19-20).
+
+        u    = -Kp q~ - Kd qd + e_0(q) + E(q) p^                                   (19)
+        p^'  = -beta E(q)^T [gamma qd + 2 q~ / (1 + 2 q~^T q~)]                    (20)
+
+    with q~ = q - q0. ``e_0`` is the known part of the gravity (zero in (19); e_A in
+    Section VI, where p = m_p and E = e_B). Globally convergent when gamma satisfies
+    (21) (Theorem 4; ``rtloop gains`` checks it). The adaptation is integrated with a
+    fixed-step forward Euler sum, p^[k+1] = p^[k] + dt p^'[k]; the torque of step k
+    uses p^[k].
+
+    Inputs: the measurement (q, qd). Output: the limited torque. State: p^.
+    """
+
+    def __init__(self, regressor: Callable[[Vector], Matrix], initial_estimate: Vector,
+                 kp: Vector, kd: Vector, gamma: float, beta: float, setpoint_rad: Vector,
+                 known_gravity: Callable[[Vector], Vector] | None = None,
+                 limiter: TorqueLimiter = NO_LIMIT) -> None:
+        n = len(setpoint_rad)
+        self.regressor = regressor
+        self.known_gravity = known_gravity
+        self.initial_estimate = tuple(float(x) for x in initial_estimate)
+        self.kp = check_gains("kp", kp, n)
+        self.kd = check_gains("kd", kd, n)
+        self.gamma = check_positive("gamma", gamma)
+        self.beta = check_positive("beta", beta)
+        self.setpoint_rad = tuple(float(x) for x in setpoint_rad)
+        self.limiter = limiter
+        self.payload_estimate_kg: Callable[[APDState], float | None] = lambda s: None
+
+    @classmethod
+    def for_payload(cls, arm: Tomei3, nominal_payload_kg: float, kp: Vector, kd: Vector,
+                    gamma: float, beta: float, setpoint_rad: Vector,
+                    limiter: TorqueLimiter = NO_LIMIT) -> AdaptivePD:
+        """Section VI: p = m_p, E = e_B, known part e_A; m^(0) = the nominal payload."""
+        ctrl = cls(lambda q: tuple((x,) for x in arm.gravity_payload_regressor(q)),
+                   (nominal_payload_kg,), kp, kd, gamma, beta, setpoint_rad,
+                   known_gravity=arm.gravity_known_part, limiter=limiter)
+        ctrl.payload_estimate_kg = lambda s: s.parameter_estimate[0]
+        return ctrl
+
+    @classmethod
+    def for_gravity_parameters(cls, arm: Tomei3, nominal_payload_kg: float, kp: Vector,
+                               kd: Vector, gamma: float, beta: float, setpoint_rad: Vector,
+                               limiter: TorqueLimiter = NO_LIMIT) -> AdaptivePD:
+        """Eq. (19)-(20) with p = (b1, b2), E(q) from eq. (36), started at the nominal payload."""
+        p0 = arm.params.at_payload(nominal_payload_kg)[8:]
+        ctrl = cls(arm.gravity_regressor, p0, kp, kd, gamma, beta, setpoint_rad, limiter=limiter)
+        slope, intercept = arm.params.b_slope_per_kg[0], arm.params.b_0kg[0]
+        ctrl.payload_estimate_kg = lambda s: (s.parameter_estimate[0] - intercept) / slope
+        return ctrl
+
+    def initial_state(self, measurement: JointMeasurement) -> APDState:
+        return APDState(self.initial_estimate)
+
+    def step(self, state: APDState, m: JointMeasurement, dt: float) -> tuple[TorqueCommand, APDState]:
+        q, qd = m.position_rad, m.velocity_rad_s
+        qt = [qi - q0 for qi, q0 in zip(q, self.setpoint_rad)]
+        big_e = self.regressor(q)
+        p_hat = state.parameter_estimate
+        u = [-kp * e - kd * v + sum(ej * pj for ej, pj in zip(row, p_hat))
+             for kp, kd, e, v, row in zip(self.kp, self.kd, qt, qd, big_e)]
+        if self.known_gravity is not None:
+            u = [ui + gi for ui, gi in zip(u, self.known_gravity(q))]
+        scale = 2.0 / (1.0 + 2.0 * sum(e * e for e in qt))
+        s = [self.gamma * v + scale * e for v, e in zip(qd, qt)]
+        k = self.beta * dt
+        p_next = tuple(
+            pj - k * sum(big_e[i][j] * s[i] for i in range(len(s)))
+            for j, pj in enumerate(p_hat)
+        )
+        return self.limiter(u), APDState(p_next)

@@ -1,0 +1,216 @@
+"""Robot and controller parameters from a TOML file, validated at load.
+
+Every error names the file, the table and key, the value, and the valid range, for
+example ``tomei3.toml: [controller] kp[1] = -5.0 is out of range: expected
+0 < kp <= 1e+07 (N m/rad)``. Unknown keys are rejected with the list of valid ones.
+The paper's arm and gains ship as ``control/data/tomei3.toml`` (the default).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from control.tomei3 import ArmParameters, Tomei3
+from control.types import TorqueLimiter
+
+DEFAULT_CONFIG = "tomei3.toml"
+
+
+class ConfigError(ValueError):
+    """A configuration file is malformed or a value is out of range."""
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    params: ArmParameters
+    payload_kg: float
+    torque_limit_nm: tuple[float, ...]
+
+    def plant(self, payload_kg: float | None = None) -> Tomei3:
+        """The true arm (the simulated plant), optionally with another payload."""
+        return Tomei3(self.payload_kg if payload_kg is None else payload_kg, self.params)
+
+    def limiter(self) -> TorqueLimiter:
+        return TorqueLimiter(self.torque_limit_nm)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    setpoint_rad: tuple[float, ...]
+    nominal_payload_kg: float
+    kp: tuple[float, ...]
+    kd: tuple[float, ...]
+    ki: tuple[float, ...]
+    gamma: float
+    beta: float
+
+
+@dataclass(frozen=True)
+class TrackingConfig:
+    gamma: float
+    beta: float
+    slotine_li_lambda: tuple[float, ...]
+    slotine_li_kd: tuple[float, ...]
+    slotine_li_beta: float
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    period_s: float
+    substeps: int
+
+
+@dataclass(frozen=True)
+class Config:
+    source: str
+    robot: RobotConfig
+    controller: ControllerConfig
+    tracking: TrackingConfig
+    simulation: SimulationConfig
+
+
+class _Table:
+    """One TOML table being read: tracks the keys used so leftovers can be rejected."""
+
+    def __init__(self, source: str, name: str, data: Any) -> None:
+        if not isinstance(data, dict):
+            raise ConfigError(f"{source}: [{name}] must be a table, got {type(data).__name__}")
+        self.source, self.name, self.data, self.used = source, name, data, set()
+
+    def _where(self, key: str) -> str:
+        return f"{self.source}: [{self.name}] {key}"
+
+    def table(self, key: str) -> _Table:
+        self.used.add(key)
+        if key not in self.data:
+            raise ConfigError(f"{self.source}: missing table [{self.name}.{key}]")
+        return _Table(self.source, f"{self.name}.{key}", self.data[key])
+
+    def number(self, key: str, lo: float, hi: float, unit: str, *, lo_open: bool = False,
+               default: float | None = None, name: str | None = None, value: Any = None) -> float:
+        if value is None:
+            self.used.add(key)
+            if key not in self.data:
+                if default is not None:
+                    return default
+                raise ConfigError(f"{self._where(key)} is missing: expected a number in {unit}")
+            value = self.data[key]
+        label = name or key
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{self._where(label)} = {value!r}: expected a number in {unit}")
+        value = float(value)
+        below = value <= lo if lo_open else value < lo
+        if math.isnan(value) or below or value > hi:
+            lo_s = f"{lo:g} < " if lo_open else f"{lo:g} <= "
+            base = key.split("[")[0]
+            raise ConfigError(f"{self._where(label)} = {value!r} is out of range: expected "
+                              f"{lo_s}{base} <= {hi:g} ({unit})")
+        return value
+
+    def vector(self, key: str, length: int, lo: float, hi: float, unit: str, *,
+               lo_open: bool = False) -> tuple[float, ...]:
+        self.used.add(key)
+        if key not in self.data:
+            raise ConfigError(f"{self._where(key)} is missing: expected {length} numbers in {unit}")
+        value = self.data[key]
+        if not isinstance(value, list) or len(value) != length:
+            raise ConfigError(f"{self._where(key)} = {value!r}: expected a list of {length} "
+                              f"numbers in {unit}")
+        return tuple(self.number(key, lo, hi, unit, lo_open=lo_open, name=f"{key}[{i}]", value=v)
+                     for i, v in enumerate(value))
+
+    def integer(self, key: str, lo: int, hi: int, what: str) -> int:
+        self.used.add(key)
+        value = self.data.get(key)
+        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+            raise ConfigError(f"{self._where(key)} = {value!r}: expected an integer "
+                              f"{lo} <= {key} <= {hi} ({what})")
+        return value
+
+    def finish(self) -> None:
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            raise ConfigError(f"{self.source}: unknown key(s) {unknown} in [{self.name}]; "
+                              f"valid keys: {sorted(self.used)}")
+
+
+def load_config(path: str | Path | None = None) -> Config:
+    """Read and validate a configuration; ``None`` loads the shipped paper configuration."""
+    if path is None:
+        text = resources.files("control.data").joinpath(DEFAULT_CONFIG).read_text()
+        source = DEFAULT_CONFIG
+    else:
+        path = Path(path)
+        source = path.name
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise ConfigError(f"cannot read configuration {str(path)!r}: {exc.strerror}") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{source}: not valid TOML: {exc}") from exc
+    return parse_config(data, source)
+
+
+def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
+    top = _Table(source, "top level", data)
+    robot_t = top.table("robot")
+    model = robot_t.data.get("model")
+    robot_t.used.add("model")
+    if model != "tomei3":
+        raise ConfigError(f"{source}: [robot] model = {model!r}: the only model is 'tomei3'")
+    par = robot_t.table("parameters")
+    a0 = par.vector("a_0kg", 8, 0.0, 1e4, "kg m^2")
+    a5 = par.vector("a_5kg", 8, 0.0, 1e4, "kg m^2")
+    b0 = par.vector("b_0kg", 2, 0.0, 1e5, "N m")
+    bs = par.vector("b_slope_per_kg", 2, 0.0, 1e3, "N m/kg")
+    par.finish()
+    params = ArmParameters(
+        a_0kg=a0, a_slope_per_kg=tuple((h - z) / 5.0 for z, h in zip(a0, a5)), b_0kg=b0,
+        b_slope_per_kg=bs,
+        link_lengths_m=robot_t.vector("link_lengths_m", 2, 0.0, 10.0, "m", lo_open=True),
+        friction_nm_s_per_rad=robot_t.vector("friction_nm_s_per_rad", 3, 0.0, 1e5, "N m s/rad"),
+    )
+    robot = RobotConfig(
+        params=params,
+        payload_kg=robot_t.number("payload_kg", 0.0, 1e3, "kg"),
+        torque_limit_nm=robot_t.vector("torque_limit_nm", 3, 0.0, math.inf, "N m", lo_open=True),
+    )
+    robot_t.finish()
+
+    c = top.table("controller")
+    controller = ControllerConfig(
+        setpoint_rad=c.vector("setpoint_rad", 3, -2 * math.pi, 2 * math.pi, "rad"),
+        nominal_payload_kg=c.number("nominal_payload_kg", 0.0, 1e3, "kg"),
+        kp=c.vector("kp", 3, 0.0, 1e7, "N m/rad", lo_open=True),
+        kd=c.vector("kd", 3, 0.0, 1e6, "N m s/rad", lo_open=True),
+        ki=c.vector("ki", 3, 0.0, 1e6, "N m/(rad s)", lo_open=True),
+        gamma=c.number("gamma", 0.0, 1e3, "s", lo_open=True),
+        beta=c.number("beta", 0.0, 1e6, "adaptation gain", lo_open=True),
+    )
+    c.finish()
+
+    t = top.table("tracking")
+    tracking = TrackingConfig(
+        gamma=t.number("gamma", 0.0, 1e3, "s", lo_open=True),
+        beta=t.number("beta", 0.0, 1e6, "adaptation gain", lo_open=True),
+        slotine_li_lambda=t.vector("slotine_li_lambda", 3, 0.0, 1e4, "1/s", lo_open=True),
+        slotine_li_kd=t.vector("slotine_li_kd", 3, 0.0, 1e6, "N m s/rad", lo_open=True),
+        slotine_li_beta=t.number("slotine_li_beta", 0.0, 1e6, "adaptation gain", lo_open=True),
+    )
+    t.finish()
+
+    s = top.table("simulation")
+    simulation = SimulationConfig(
+        period_s=s.number("period_s", 1e-5, 0.1, "s"),
+        substeps=s.integer("substeps", 1, 1000, "RK4 steps per control period"),
+    )
+    s.finish()
+    top.finish()
+    return Config(source, robot, controller, tracking, simulation)

@@ -1,0 +1,67 @@
+"""Fixed-step integration of the robot dynamics (1) under a held torque.
+
+The controller is sampled at t_k and its torque held over [t_k, t_k + h)
+(zero-order hold); the plant state is advanced with classical RK4 over that
+interval, in ``substeps`` equal steps. There is no variable-step solver and the
+controller never runs inside the right-hand side.
+"""
+
+from __future__ import annotations
+
+from control.robot import RobotModel, Vector
+
+
+def rk4_step(model: RobotModel, q: Vector, qd: Vector, u: Vector, h: float) -> tuple[Vector, Vector]:
+    """One RK4 step of x' = (qd, qdd(q, qd, u)) with u constant; returns (q, qd) at t + h."""
+    if len(q) == 3:
+        return _rk4_step3(model, q, qd, u, h)
+    acc = model.acceleration
+    r = range(len(q))
+    half = 0.5 * h
+    a1 = acc(q, qd, u)
+    v2 = tuple(qd[i] + half * a1[i] for i in r)
+    a2 = acc(tuple(q[i] + half * qd[i] for i in r), v2, u)
+    v3 = tuple(qd[i] + half * a2[i] for i in r)
+    a3 = acc(tuple(q[i] + half * v2[i] for i in r), v3, u)
+    v4 = tuple(qd[i] + h * a3[i] for i in r)
+    a4 = acc(tuple(q[i] + h * v3[i] for i in r), v4, u)
+    s = h / 6.0
+    return (
+        tuple(q[i] + s * (qd[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]) for i in r),
+        tuple(qd[i] + s * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]) for i in r),
+    )
+
+
+def _rk4_step3(model: RobotModel, q: Vector, qd: Vector, u: Vector,
+               h: float) -> tuple[Vector, Vector]:
+    # The same formulas as rk4_step, unrolled for three joints: the generic version spends
+    # more time building tuples than evaluating the dynamics (see bench/bench_arm.py).
+    acc = model.acceleration
+    x1, x2, x3 = q
+    v1, v2, v3 = qd
+    k = 0.5 * h
+    a1, a2, a3 = acc(q, qd, u)
+    w1, w2, w3 = v1 + k * a1, v2 + k * a2, v3 + k * a3
+    b1, b2, b3 = acc((x1 + k * v1, x2 + k * v2, x3 + k * v3), (w1, w2, w3), u)
+    y1, y2, y3 = v1 + k * b1, v2 + k * b2, v3 + k * b3
+    c1, c2, c3 = acc((x1 + k * w1, x2 + k * w2, x3 + k * w3), (y1, y2, y3), u)
+    z1, z2, z3 = v1 + h * c1, v2 + h * c2, v3 + h * c3
+    d1, d2, d3 = acc((x1 + h * y1, x2 + h * y2, x3 + h * y3), (z1, z2, z3), u)
+    s = h / 6.0
+    return (
+        (x1 + s * (v1 + 2.0 * (w1 + y1) + z1), x2 + s * (v2 + 2.0 * (w2 + y2) + z2),
+         x3 + s * (v3 + 2.0 * (w3 + y3) + z3)),
+        (v1 + s * (a1 + 2.0 * (b1 + c1) + d1), v2 + s * (a2 + 2.0 * (b2 + c2) + d2),
+         v3 + s * (a3 + 2.0 * (b3 + c3) + d3)),
+    )
+
+
+def hold_and_integrate(model: RobotModel, q: Vector, qd: Vector, u: Vector, period_s: float,
+                       substeps: int = 1) -> tuple[Vector, Vector]:
+    """Advance (q, qd) by one control period with u held, in ``substeps`` RK4 steps."""
+    if substeps < 1:
+        raise ValueError(f"substeps = {substeps!r}: must be an integer >= 1")
+    h = period_s / substeps
+    for _ in range(substeps):
+        q, qd = rk4_step(model, q, qd, u, h)
+    return q, qd

@@ -1,0 +1,53 @@
+"""Build the named controllers of the paper from a validated configuration."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from control.adaptive_pd import AdaptivePD
+from control.config import Config
+from control.pd import PDGravity, PDSetpointGravity
+from control.pid import PID, PIDGravity
+from control.robot import Vector
+
+# name -> (what it is, equation)
+REGULATORS: dict[str, str] = {
+    "pd": "PD with gravity of the nominal payload, eq. (14)",
+    "pd_exact": "PD with exact gravity (true payload), eq. (5)",
+    "pd_setpoint": "PD with nominal gravity at the set point, eq. (6)",
+    "pid": "PID as written in the paper (no gravity feed-forward)",
+    "pid_g": "PID with nominal gravity feed-forward, (14) + integral",
+    "apd": "adaptive PD on the payload, Section VI form of (19)-(20)",
+    "apd_params": "adaptive PD on the gravity parameters (b1, b2), eqs. (19)-(20)",
+}
+
+
+def make_regulator(name: str, config: Config, true_payload_kg: float | None = None,
+                   setpoint_rad: Vector | None = None) -> Any:
+    """A regulator by name (see REGULATORS); ``true_payload_kg`` is used only by pd_exact."""
+    c = config.controller
+    q0 = c.setpoint_rad if setpoint_rad is None else tuple(setpoint_rad)
+    nominal = config.robot.plant(c.nominal_payload_kg)
+    lim = config.robot.limiter()
+    builders: dict[str, Callable[[], Any]] = {
+        "pd": lambda: PDGravity(nominal, c.kp, c.kd, q0, lim),
+        "pd_exact": lambda: PDGravity(
+            config.robot.plant(true_payload_kg), c.kp, c.kd, q0, lim),
+        "pd_setpoint": lambda: PDSetpointGravity(nominal, c.kp, c.kd, q0, lim),
+        "pid": lambda: PID(c.kp, c.kd, c.ki, q0, lim),
+        "pid_g": lambda: PIDGravity(nominal, c.kp, c.kd, c.ki, q0, lim),
+        "apd": lambda: AdaptivePD.for_payload(nominal, c.nominal_payload_kg, c.kp, c.kd,
+                                              c.gamma, c.beta, q0, lim),
+        "apd_params": lambda: AdaptivePD.for_gravity_parameters(
+            nominal, c.nominal_payload_kg, c.kp, c.kd, c.gamma, c.beta, q0, lim),
+    }
+    if name not in builders:
+        raise ValueError(f"controller {name!r} is unknown: choose one of {sorted(builders)}")
+    return builders[name]()
+
+
+def payload_estimate_kg(controller: Any, state: Any) -> float | None:
+    """The controller's current payload estimate, or None if it has none."""
+    fn = getattr(controller, "payload_estimate_kg", None)
+    return None if fn is None else fn(state)

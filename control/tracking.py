@@ -1,0 +1,106 @@
+"""Adaptive tracking: Tomei's law (26)+(29) and the Slotine-Li law it is compared with."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import NamedTuple
+
+from control.robot import Vector
+from control.tomei3 import Tomei3
+from control.trajectory import TrajectoryPoint
+from control.types import (NO_LIMIT, JointMeasurement, TorqueCommand, TorqueLimiter,
+                           check_gains, check_positive)
+
+
+class TrackingState(NamedTuple):
+    parameter_estimate: Vector  # theta^ = (a1..a8, b1, b2)
+
+
+def _matvec(rows: tuple[tuple[float, ...], ...], v: Vector) -> list[float]:
+    return [sum(a * b for a, b in zip(row, v)) for row in rows]
+
+
+def _tmatvec(rows: tuple[tuple[float, ...], ...], v: list[float]) -> list[float]:
+    return [sum(rows[i][j] * v[i] for i in range(len(v))) for j in range(len(rows[0]))]
+
+
+class AdaptiveTracking:
+    """Tomei's adaptive tracking law, eqs. (26) and (29), no virtual reference trajectory.
+
+        u       = Y(q, qd, qd_d, qdd_d) theta^ - Kp q~ - Kd qd~                      (26)
+        theta^' = -beta Y(q, qd, qd_d, qdd_d)^T [gamma qd~ + 2 q~ / (1 + 2 q~^T q~)]    (29)
+
+    with q~ = q - q_d and Y theta = B qdd_d + C(q, qd) qd_d + e(q) (eq. 27; friction is
+    zero for the arm of Section VI). Converges when gamma satisfies (30) (Theorem 5).
+    """
+
+    def __init__(self, arm: Tomei3, trajectory: Callable[[float], TrajectoryPoint],
+                 initial_estimate: Vector, kp: Vector, kd: Vector, gamma: float, beta: float,
+                 limiter: TorqueLimiter = NO_LIMIT) -> None:
+        self.arm = arm
+        self.trajectory = trajectory
+        self.initial_estimate = tuple(float(x) for x in initial_estimate)
+        self.kp = check_gains("kp", kp, arm.n)
+        self.kd = check_gains("kd", kd, arm.n)
+        self.gamma = check_positive("gamma", gamma)
+        self.beta = check_positive("beta", beta)
+        self.limiter = limiter
+
+    def initial_state(self, measurement: JointMeasurement) -> TrackingState:
+        return TrackingState(self.initial_estimate)
+
+    def step(self, state: TrackingState, m: JointMeasurement,
+             dt: float) -> tuple[TorqueCommand, TrackingState]:
+        q, qd = m.position_rad, m.velocity_rad_s
+        ref = self.trajectory(m.t_s)
+        e = [a - b for a, b in zip(q, ref.position_rad)]
+        ed = [a - b for a, b in zip(qd, ref.velocity_rad_s)]
+        y = self.arm.regressor(q, qd, ref.velocity_rad_s, ref.acceleration_rad_s2)
+        theta = state.parameter_estimate
+        u = [f - kp * a - kd * b for f, kp, kd, a, b in zip(_matvec(y, theta), self.kp, self.kd, e, ed)]
+        scale = 2.0 / (1.0 + 2.0 * sum(x * x for x in e))
+        s = [self.gamma * b + scale * a for a, b in zip(e, ed)]
+        k = self.beta * dt
+        theta_next = tuple(t - k * g for t, g in zip(theta, _tmatvec(y, s)))
+        return self.limiter(u), TrackingState(theta_next)
+
+
+class SlotineLi:
+    """Slotine and Li's adaptive law with the virtual reference trajectory [5]:
+
+        qd_r = qd_d - Lambda q~,   qdd_r = qdd_d - Lambda qd~,   s = qd - qd_r
+        u       = Y(q, qd, qd_r, qdd_r) theta^ - Kd s
+        theta^' = -beta Y(q, qd, qd_r, qdd_r)^T s
+
+    (q_r = q_d - Lambda integral q~ in Tomei's notation, with A = Lambda.)
+    """
+
+    def __init__(self, arm: Tomei3, trajectory: Callable[[float], TrajectoryPoint],
+                 initial_estimate: Vector, kd: Vector, lam: Vector, beta: float,
+                 limiter: TorqueLimiter = NO_LIMIT) -> None:
+        self.arm = arm
+        self.trajectory = trajectory
+        self.initial_estimate = tuple(float(x) for x in initial_estimate)
+        self.kd = check_gains("kd", kd, arm.n)
+        self.lam = check_gains("lambda", lam, arm.n)
+        self.beta = check_positive("beta", beta)
+        self.limiter = limiter
+
+    def initial_state(self, measurement: JointMeasurement) -> TrackingState:
+        return TrackingState(self.initial_estimate)
+
+    def step(self, state: TrackingState, m: JointMeasurement,
+             dt: float) -> tuple[TorqueCommand, TrackingState]:
+        q, qd = m.position_rad, m.velocity_rad_s
+        ref = self.trajectory(m.t_s)
+        e = [a - b for a, b in zip(q, ref.position_rad)]
+        ed = [a - b for a, b in zip(qd, ref.velocity_rad_s)]
+        qd_r = tuple(v - lm * x for v, lm, x in zip(ref.velocity_rad_s, self.lam, e))
+        qdd_r = tuple(a - lm * x for a, lm, x in zip(ref.acceleration_rad_s2, self.lam, ed))
+        s = [a - b for a, b in zip(qd, qd_r)]
+        y = self.arm.regressor(q, qd, qd_r, qdd_r)
+        theta = state.parameter_estimate
+        u = [f - kd * si for f, kd, si in zip(_matvec(y, theta), self.kd, s)]
+        k = self.beta * dt
+        theta_next = tuple(t - k * g for t, g in zip(theta, _tmatvec(y, s)))
+        return self.limiter(u), TrackingState(theta_next)

@@ -1,0 +1,83 @@
+"""Records passed to and from the controllers, and the torque limiter.
+
+Controllers are pure sampled updates ``step(state, measurement, dt) ->
+(command, next_state)``; these records are immutable NamedTuples (cheap to
+build on the control path) in SI units, the unit in the field name.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from control.robot import Vector
+
+
+class JointMeasurement(NamedTuple):
+    """Sampled joint state at time ``t_s`` (s): positions (rad) and velocities (rad/s)."""
+
+    t_s: float
+    position_rad: Vector
+    velocity_rad_s: Vector
+
+
+class TorqueCommand(NamedTuple):
+    """Joint torques (N m) after limiting; ``limit_active[i]`` is -1 (lower limit),
+    +1 (upper limit) or 0 (not limited) for joint i."""
+
+    torque_nm: Vector
+    limit_active: tuple[int, ...]
+
+
+def zero_command(n: int) -> TorqueCommand:
+    return TorqueCommand((0.0,) * n, (0,) * n)
+
+
+class TorqueLimiter:
+    """Clamp each joint torque to [-limit_i, +limit_i] and say which limit is active."""
+
+    def __init__(self, limits_nm: Vector) -> None:
+        for i, lim in enumerate(limits_nm):
+            if not (lim > 0.0):  # also rejects NaN
+                raise ValueError(
+                    f"torque_limit_nm[{i}] = {lim!r}: must be > 0 N m (use inf for no limit)")
+        self.limits_nm = tuple(float(x) for x in limits_nm)
+
+    def __call__(self, u: Vector) -> TorqueCommand:
+        out = []
+        flags = []
+        for ui, lim in zip(u, self.limits_nm):
+            if ui > lim:
+                out.append(lim)
+                flags.append(1)
+            elif ui < -lim:
+                out.append(-lim)
+                flags.append(-1)
+            else:
+                out.append(ui)
+                flags.append(0)
+        return TorqueCommand(tuple(out), tuple(flags))
+
+
+NO_LIMIT = TorqueLimiter((math.inf, math.inf, math.inf))
+
+
+def check_gains(name: str, values: Vector, n: int, *, allow_zero: bool = False) -> Vector:
+    """Validate a diagonal gain: n finite values > 0 (or >= 0 when allowed)."""
+    values = tuple(float(v) for v in values)
+    if len(values) != n:
+        raise ValueError(f"{name} has {len(values)} entries: expected {n}, one per joint")
+    for i, v in enumerate(values):
+        ok = math.isfinite(v) and (v >= 0.0 if allow_zero else v > 0.0)
+        if not ok:
+            bound = ">= 0" if allow_zero else "> 0"
+            raise ValueError(f"{name}[{i}] = {v!r}: must be finite and {bound} "
+                             "(diagonal entries of a positive definite gain matrix)")
+    return values
+
+
+def check_positive(name: str, value: float) -> float:
+    value = float(value)
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{name} = {value!r}: must be a finite number > 0")
+    return value
