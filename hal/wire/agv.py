@@ -1,0 +1,141 @@
+"""AGV frames: wheel speed command, the four reading heads and wheel odometry.
+
+Wire scales (from the DBC): wheel speeds int16 at 0.001 m/s (+-32.767 m/s); head levels one
+bit each; sync edge counters and wheel ticks are free-running unsigned counters (mod 256 and
+mod 65536) that the host differences with :func:`edge_delta` / :func:`tick_delta`.
+
+Reading heads: each head reports the guide-path, code-track and sync-track levels sampled
+at the frame instant, plus ``code_latched``, the code level the drive sampled at that head's
+most recent sync edge. The sync track clocks the code readings, so the latch (done in the
+drive at the edge, not at the 1 kHz frame instant) gives the mid-cell code bit even when
+the edge falls between frames. ``sync_edges`` lets the host see how many edges happened:
+a delta of 1 per new latch is a complete serial read; a delta above 1 means code bits were
+missed (at 1 kHz this needs more than one cell per ms: 10 m/s at 1 cm cells).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from hal.wire.codec import CODECS, raw_counter, raw_from_physical
+from hal.wire.layout import FRAMES, require_signals
+
+N_HEADS = 4
+EDGE_MODULO = 256
+TICK_MODULO = 65536
+_HEAD_FIELDS = ("Guide", "Code", "Sync", "CodeLatched")
+
+_WHEEL = require_signals(FRAMES["WHEEL_CMD"], ("CRC", "Counter", "LeftSpeed", "RightSpeed"))
+_HEADS = require_signals(FRAMES["READING_HEADS"], (
+    "CRC", "Counter",
+    *(f"Head{h}{f}" for h in range(1, N_HEADS + 1) for f in _HEAD_FIELDS),
+    *(f"Head{h}SyncEdges" for h in range(1, N_HEADS + 1))))
+_ODO = require_signals(FRAMES["WHEEL_ODOMETRY"], ("CRC", "Counter", "LeftTicks", "RightTicks"))
+_SPEED_SCALE = _WHEEL.signals[2].scale
+
+
+@dataclass(frozen=True, slots=True)
+class WheelCommand:
+    """Decoded wheel surface speed command (m/s) and alive counter."""
+
+    left_speed_m_s: float
+    right_speed_m_s: float
+    counter: int
+
+
+@dataclass(frozen=True, slots=True)
+class HeadReading:
+    """One reading head: three track levels, the latched code bit and its sync edge count."""
+
+    guide: bool
+    code: bool
+    sync: bool
+    code_latched: bool
+    sync_edges: int  # free-running, mod 256
+
+
+@dataclass(frozen=True, slots=True)
+class ReadingHeads:
+    """Decoded READING_HEADS frame: the four heads in order 1..4 and the alive counter."""
+
+    heads: tuple[HeadReading, ...]
+    counter: int
+
+
+@dataclass(frozen=True, slots=True)
+class WheelOdometry:
+    """Decoded free-running wheel encoder tick counters (mod 65536) and alive counter."""
+
+    left_ticks: int
+    right_ticks: int
+    counter: int
+
+
+def encode_wheel_command(left_speed_m_s: float, right_speed_m_s: float, counter: int) -> bytes:
+    """WHEEL_CMD payload; strict: speeds outside +-32.767 m/s raise ValueError."""
+    sigs = _WHEEL.signals
+    return CODECS["WHEEL_CMD"].pack([0, raw_counter(_WHEEL, counter),
+                                     raw_from_physical(_WHEEL, sigs[2], left_speed_m_s),
+                                     raw_from_physical(_WHEEL, sigs[3], right_speed_m_s)])
+
+
+def decode_wheel_command(data: bytes | bytearray) -> WheelCommand:
+    """Wheel speeds (m/s) and counter of a WHEEL_CMD payload (no E2E check)."""
+    _, counter, left, right = CODECS["WHEEL_CMD"].unpack(data)
+    return WheelCommand(left * _SPEED_SCALE, right * _SPEED_SCALE, counter)
+
+
+def encode_reading_heads(heads: Sequence[HeadReading], counter: int) -> bytes:
+    """READING_HEADS payload for exactly four heads; sync_edges must be 0..255."""
+    if len(heads) != N_HEADS:
+        raise ValueError(f"READING_HEADS: got {len(heads)} heads, expected {N_HEADS}")
+    raw = [0, raw_counter(_HEADS, counter)]
+    for h in heads:
+        raw.extend((int(bool(h.guide)), int(bool(h.code)), int(bool(h.sync)),
+                    int(bool(h.code_latched))))
+    for k, h in enumerate(heads):
+        raw.append(raw_from_physical(_HEADS, _HEADS.signals[2 + 4 * N_HEADS + k],
+                                     h.sync_edges))
+    return CODECS["READING_HEADS"].pack(raw)
+
+
+def decode_reading_heads(data: bytes | bytearray) -> ReadingHeads:
+    """The four head readings and counter of a READING_HEADS payload (no E2E check)."""
+    raw = CODECS["READING_HEADS"].unpack(data)
+    edges = raw[2 + 4 * N_HEADS:]
+    heads = tuple(HeadReading(bool(raw[2 + 4 * k]), bool(raw[3 + 4 * k]), bool(raw[4 + 4 * k]),
+                              bool(raw[5 + 4 * k]), edges[k]) for k in range(N_HEADS))
+    return ReadingHeads(heads, raw[1])
+
+
+def encode_wheel_odometry(left_ticks: int, right_ticks: int, counter: int) -> bytes:
+    """WHEEL_ODOMETRY payload; ticks must already be wrapped to 0..65535 (:func:`wrap_ticks`)."""
+    sigs = _ODO.signals
+    for sig, ticks in zip(sigs[2:], (left_ticks, right_ticks)):
+        if isinstance(ticks, bool) or not isinstance(ticks, int):
+            raise ValueError(f"WHEEL_ODOMETRY.{sig.name} = {ticks!r}: must be an int")
+    return CODECS["WHEEL_ODOMETRY"].pack([0, raw_counter(_ODO, counter),
+                                          raw_from_physical(_ODO, sigs[2], left_ticks),
+                                          raw_from_physical(_ODO, sigs[3], right_ticks)])
+
+
+def decode_wheel_odometry(data: bytes | bytearray) -> WheelOdometry:
+    """Tick counters and counter of a WHEEL_ODOMETRY payload (no E2E check)."""
+    _, counter, left, right = CODECS["WHEEL_ODOMETRY"].unpack(data)
+    return WheelOdometry(left, right, counter)
+
+
+def wrap_ticks(ticks: int) -> int:
+    """A running tick count reduced mod 65536, as the drive puts it on the wire."""
+    return ticks % TICK_MODULO
+
+
+def tick_delta(previous: int, current: int) -> int:
+    """Signed tick change between two odometry frames, assuming |change| < 32768."""
+    return (current - previous + TICK_MODULO // 2) % TICK_MODULO - TICK_MODULO // 2
+
+
+def edge_delta(previous: int, current: int) -> int:
+    """Sync edges between two frames (counters only increase), 0..255."""
+    return (current - previous) % EDGE_MODULO

@@ -1,0 +1,124 @@
+"""Arm frames: the torque command for all three joints and the per-joint state frames.
+
+Wire scales (from the DBC): torque int16 at 0.1 N m per LSB (+-3276.7 N m); position int24
+in encoder counts (2^20 counts/rev by default, so +-8 rev); velocity int16 at 0.001 rad/s
+(+-32.767 rad/s). The API takes and returns SI floats.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from hal.wire.codec import CODECS, raw_counter, raw_from_physical
+from hal.wire.layout import FRAMES, JOINT_STATE_IDS, require_signals
+
+ENCODER_COUNTS_PER_REV = 1 << 20
+N_JOINTS = 3
+
+_CMD = require_signals(FRAMES["TORQUE_CMD"],
+                       ("CRC", "Counter", "Torque1", "Torque2", "Torque3"))
+_CMD_CODEC = CODECS["TORQUE_CMD"]
+_TORQUE_SIGS = tuple(_CMD.signal(f"Torque{j}") for j in range(1, N_JOINTS + 1))
+TORQUE_MIN_NM = _TORQUE_SIGS[0].minimum
+TORQUE_MAX_NM = _TORQUE_SIGS[0].maximum
+_STATE_SIGNALS = ("CRC", "Counter", "TorqueEnabled", "TorqueLimited", "Fault", "Position",
+                  "Velocity")
+_STATES = tuple(require_signals(FRAMES[f"JOINT{j}_STATE"], _STATE_SIGNALS)
+                for j in range(1, N_JOINTS + 1))
+_STATE_CODECS = tuple(CODECS[f.name] for f in _STATES)
+_POS = _STATES[0].signal("Position")
+_VEL = _STATES[0].signal("Velocity")
+
+
+@dataclass(frozen=True, slots=True)
+class TorqueCommand:
+    """Decoded torque command: joint torques in N m and the alive counter."""
+
+    torques_nm: tuple[float, float, float]
+    counter: int
+
+
+@dataclass(frozen=True, slots=True)
+class JointState:
+    """Decoded state of one joint (1..3), in SI units, with the drive's status bits."""
+
+    joint: int
+    position_rad: float
+    velocity_rad_s: float
+    torque_enabled: bool
+    torque_limited: bool
+    fault: bool
+    counter: int
+
+
+def saturate_torques_nm(torques_nm: Sequence[float]) -> tuple[float, ...]:
+    """Clamp torques into the wire range [TORQUE_MIN_NM, TORQUE_MAX_NM] (saturating)."""
+    return tuple(min(max(float(t), TORQUE_MIN_NM), TORQUE_MAX_NM) for t in torques_nm)
+
+
+def encode_torque_command(torques_nm: Sequence[float], counter: int) -> bytes:
+    """TORQUE_CMD payload for three joint torques (N m); strict: out of range raises."""
+    if len(torques_nm) != N_JOINTS:
+        raise ValueError(f"TORQUE_CMD: torques_nm has {len(torques_nm)} values, expected 3")
+    raw = [0, raw_counter(_CMD, counter)]
+    raw.extend(raw_from_physical(_CMD, sig, t) for sig, t in zip(_TORQUE_SIGS, torques_nm))
+    return _CMD_CODEC.pack(raw)
+
+
+def decode_torque_command(data: bytes | bytearray) -> TorqueCommand:
+    """Torques (N m) and counter of a TORQUE_CMD payload (no E2E check: use E2EReceiver)."""
+    _, counter, t1, t2, t3 = _CMD_CODEC.unpack(data)
+    scale = _TORQUE_SIGS[0].scale
+    return TorqueCommand((t1 * scale, t2 * scale, t3 * scale), counter)
+
+
+def _check_joint(joint: int) -> int:
+    if isinstance(joint, bool) or joint not in range(1, N_JOINTS + 1):
+        raise ValueError(f"joint = {joint!r}: must be 1, 2 or 3")
+    return joint
+
+
+def _check_cpr(counts_per_rev: int) -> None:
+    if isinstance(counts_per_rev, bool) or not isinstance(counts_per_rev, int) \
+            or not 1 <= counts_per_rev <= 1 << 23:
+        raise ValueError(f"counts_per_rev = {counts_per_rev!r}: must be an int in 1..2^23")
+
+
+def joint_of_frame_id(frame_id: int) -> int:
+    """Joint number 1..3 of a joint state frame ID; ValueError for any other ID."""
+    if frame_id not in JOINT_STATE_IDS:
+        raise ValueError(f"frame ID 0x{frame_id:03X} is not a joint state frame "
+                         f"({', '.join(f'0x{i:03X}' for i in JOINT_STATE_IDS)})")
+    return JOINT_STATE_IDS.index(frame_id) + 1
+
+
+def encode_joint_state(joint: int, position_rad: float, velocity_rad_s: float, counter: int,
+                       *, torque_enabled: bool = False, torque_limited: bool = False,
+                       fault: bool = False,
+                       counts_per_rev: int = ENCODER_COUNTS_PER_REV) -> bytes:
+    """JOINTn_STATE payload; the position is quantised to encoder counts (round half even)."""
+    spec = _STATES[_check_joint(joint) - 1]
+    _check_cpr(counts_per_rev)
+    if not math.isfinite(position_rad):
+        raise ValueError(f"{spec.name}.Position = {position_rad!r} rad: must be finite")
+    counts = round(position_rad * counts_per_rev / math.tau)
+    if not _POS.raw_min <= counts <= _POS.raw_max:
+        lim = _POS.raw_max * math.tau / counts_per_rev
+        raise ValueError(f"{spec.name}.Position = {position_rad!r} rad is outside "
+                         f"[{-lim:.6g}, {lim:.6g}] rad at {counts_per_rev} counts/rev")
+    raw = [0, raw_counter(spec, counter), int(bool(torque_enabled)),
+           int(bool(torque_limited)), int(bool(fault)), counts,
+           raw_from_physical(spec, _VEL, velocity_rad_s)]
+    return _STATE_CODECS[joint - 1].pack(raw)
+
+
+def decode_joint_state(data: bytes | bytearray, joint: int,
+                       counts_per_rev: int = ENCODER_COUNTS_PER_REV) -> JointState:
+    """SI state of ``joint`` from its JOINTn_STATE payload (no E2E check)."""
+    _check_cpr(counts_per_rev)
+    raw = _STATE_CODECS[_check_joint(joint) - 1].unpack(data)
+    _, counter, enabled, limited, fault, counts, vel = raw
+    return JointState(joint, counts * math.tau / counts_per_rev, vel * _VEL.scale,
+                      bool(enabled), bool(limited), bool(fault), counter)

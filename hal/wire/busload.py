@@ -1,0 +1,164 @@
+"""Worst-case CAN bus load of a configured frame schedule, from the DBC.
+
+Run ``python -m hal.wire.busload`` to print both configured buses.
+
+Frame time: a classic CAN 2.0A data frame with s data bytes has 34 + 8s bits exposed to
+bit stuffing (SOF, 11-bit ID, RTR, IDE, r0, DLC, data, 15-bit CRC), at worst one stuff bit
+per 4 bits after the first 5, so floor((34 + 8s - 1) / 4) stuff bits; plus 13 fixed-form
+bits (CRC delimiter, ACK slot and delimiter, 7-bit EOF, 3-bit interframe space). Total
+8s + 47 + floor((34 + 8s - 1)/4) bits (Davis, Burns, Bril, Lukkien, "Controller Area Network
+(CAN) schedulability analysis: refuted, revisited and revised", Real-Time Systems 35, 2007,
+eq. 1 with g = 34); 8 bytes give 135 bits, 135 us at 1 Mbit/s.
+
+Two figures: ``average_fraction`` = worst-case bits per second over the hyperperiod of the
+cyclic rates, with each event frame counted at its maximum rate (one per GenMsgDelayTime),
+divided by the bitrate; ``worst_slot_fraction`` = the fullest 1 ms slot given the phase
+offsets (GenMsgStartDelayTime), with every event frame assumed to land in that slot.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass
+
+from hal.wire.layout import BITRATE_BPS, FRAMES
+
+
+def frame_bits(length: int) -> int:
+    """Worst-case stuffed bits of a standard data frame with ``length`` bytes, with IFS."""
+    if isinstance(length, bool) or not isinstance(length, int) or not 0 <= length <= 8:
+        raise ValueError(f"length = {length!r}: classic CAN data length must be 0..8 bytes")
+    return 8 * length + 47 + (34 + 8 * length - 1) // 4
+
+
+@dataclass(frozen=True, slots=True)
+class ScheduledFrame:
+    """A frame in a schedule: cyclic every ``period_ms`` from ``offset_ms``, or an event
+    frame sent at most once per ``period_ms`` (its minimum gap) at any time."""
+
+    name: str
+    length: int
+    period_ms: int
+    offset_ms: int = 0
+    event: bool = False
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.period_ms, int) and self.period_ms >= 1):
+            raise ValueError(f"{self.name}: period_ms = {self.period_ms!r}, must be an int >= 1")
+        if not (isinstance(self.offset_ms, int) and 0 <= self.offset_ms < self.period_ms):
+            raise ValueError(f"{self.name}: offset_ms = {self.offset_ms!r}, must be an int in "
+                             f"0..{self.period_ms - 1}")
+        frame_bits(self.length)
+
+
+@dataclass(frozen=True, slots=True)
+class BusConfig:
+    """A bus: its bitrate, slot length (the control period) and scheduled frames."""
+
+    name: str
+    bitrate_bps: int
+    frames: tuple[ScheduledFrame, ...]
+    slot_ms: int = 1
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.bitrate_bps, int) and 10_000 <= self.bitrate_bps <= 1_000_000):
+            raise ValueError(f"bitrate_bps = {self.bitrate_bps!r}: classic CAN is "
+                             "10000..1000000 bit/s")
+        if not (isinstance(self.slot_ms, int) and self.slot_ms >= 1):
+            raise ValueError(f"slot_ms = {self.slot_ms!r}: must be an int >= 1")
+
+
+@dataclass(frozen=True, slots=True)
+class FrameLoad:
+    """One frame's share: worst-case bits, rate and fraction of the bitrate."""
+
+    name: str
+    bits: int
+    rate_hz: float
+    fraction: float
+
+
+@dataclass(frozen=True, slots=True)
+class BusLoad:
+    """Result of :func:`bus_load`; fractions are of the bitrate (1.0 = saturated)."""
+
+    bus: str
+    average_fraction: float
+    worst_slot_fraction: float
+    worst_slot_ms: int
+    hyperperiod_ms: int
+    per_frame: tuple[FrameLoad, ...]
+
+
+def bus_config(device: str) -> BusConfig:
+    """The DBC's schedule for the bus between HOST and ``device`` (ARM_DRIVE or AGV_DRIVE).
+
+    A frame is on that bus if ``device`` sends or receives it.
+    """
+    devices = sorted({f.sender for f in FRAMES.values()} - {"HOST"})
+    if device not in devices:
+        raise ValueError(f"device = {device!r}: must be one of {devices}")
+    frames = []
+    for f in FRAMES.values():
+        if device != f.sender and device not in f.receivers:
+            continue
+        event = f.send_type == "Event"
+        frames.append(ScheduledFrame(f.name, f.length, f.min_gap_ms if event else f.cycle_ms,
+                                     0 if event else f.offset_ms, event))
+    return BusConfig(device.removesuffix("_DRIVE"), BITRATE_BPS, tuple(frames))
+
+
+def bus_load(config: BusConfig) -> BusLoad:
+    """Average and worst-slot worst-case load of ``config`` (see module docstring)."""
+    bit_s = 1.0 / config.bitrate_bps
+    per_frame = []
+    for f in config.frames:
+        rate = 1000.0 / f.period_ms
+        per_frame.append(FrameLoad(f.name, frame_bits(f.length), rate,
+                                   frame_bits(f.length) * rate * bit_s))
+    cyclic = [f for f in config.frames if not f.event]
+    hyper = math.lcm(config.slot_ms, *(f.period_ms for f in cyclic))
+    event_bits = sum(frame_bits(f.length) * math.ceil(config.slot_ms / f.period_ms)
+                     for f in config.frames if f.event)
+    worst_bits, worst_slot = -1, 0
+    for start in range(0, hyper, config.slot_ms):
+        bits = event_bits + sum(
+            frame_bits(f.length) * _sends_in(f, start, start + config.slot_ms) for f in cyclic)
+        if bits > worst_bits:
+            worst_bits, worst_slot = bits, start
+    return BusLoad(config.name, sum(p.fraction for p in per_frame),
+                   worst_bits * bit_s / (config.slot_ms * 1e-3), worst_slot, hyper,
+                   tuple(per_frame))
+
+
+def _sends_in(f: ScheduledFrame, start_ms: int, end_ms: int) -> int:
+    """Number of release times offset + k * period in [start_ms, end_ms)."""
+    first = math.ceil((start_ms - f.offset_ms) / f.period_ms)
+    last = math.ceil((end_ms - f.offset_ms) / f.period_ms)
+    return max(0, last - first)
+
+
+ARM_BUS = bus_config("ARM_DRIVE")
+AGV_BUS = bus_config("AGV_DRIVE")
+
+
+def format_load(config: BusConfig) -> str:
+    """Human-readable table of one bus's load."""
+    load = bus_load(config)
+    lines = [f"{load.bus} bus at {config.bitrate_bps / 1e6:g} Mbit/s: average "
+             f"{load.average_fraction:.1%}, worst {config.slot_ms} ms slot {load.worst_slot_fraction:.1%} (at t = {load.worst_slot_ms} ms"
+             f" of a {load.hyperperiod_ms} ms hyperperiod)"]
+    for p in load.per_frame:
+        lines.append(f"  {p.name:<16} {p.bits:4d} bit  {p.rate_hz:7.1f} Hz  {p.fraction:6.2%}")
+    return "\n".join(lines)
+
+
+def main() -> int:
+    for config in (ARM_BUS, AGV_BUS):
+        print(format_load(config))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

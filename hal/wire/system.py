@@ -1,0 +1,117 @@
+"""System frames: heartbeats (both directions), the enable/arm/e-stop request, fault reports.
+
+Node states, requests and fault codes are the DBC value tables, generated as IntEnums
+(:class:`NodeState`, :class:`ControlRequest`, :class:`ControlTarget`, :class:`FaultCode`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from hal.wire._dbc_table import ControlRequest, ControlTarget, FaultCode, NodeState
+from hal.wire.codec import CODECS, raw_counter
+from hal.wire.layout import FRAMES, FrameSpec, require_signals
+
+HEARTBEAT_FRAMES = {"HOST": "HOST_HEARTBEAT", "ARM_DRIVE": "ARM_HEARTBEAT",
+                    "AGV_DRIVE": "AGV_HEARTBEAT"}
+FAULT_FRAMES = {"ARM_DRIVE": "ARM_FAULT", "AGV_DRIVE": "AGV_FAULT"}
+for _name in HEARTBEAT_FRAMES.values():
+    require_signals(FRAMES[_name], ("CRC", "Counter", "State"))
+for _name in FAULT_FRAMES.values():
+    require_signals(FRAMES[_name], ("CRC", "Counter", "Active", "Channel", "FaultCode"))
+_CONTROL = require_signals(FRAMES["CONTROL"], ("CRC", "Counter", "Target", "Request"))
+MAX_FAULT_CHANNEL = FRAMES["ARM_FAULT"].signal("Channel").raw_max
+
+
+@dataclass(frozen=True, slots=True)
+class Heartbeat:
+    """Decoded heartbeat: which node sent it, its state and the alive counter."""
+
+    node: str
+    state: NodeState
+    counter: int
+
+
+@dataclass(frozen=True, slots=True)
+class ControlCommand:
+    """Decoded enable/arm/e-stop request and the device(s) it addresses."""
+
+    request: ControlRequest
+    target: ControlTarget
+    counter: int
+
+
+@dataclass(frozen=True, slots=True)
+class FaultReport:
+    """Decoded fault frame: code, latched (active) or cleared, channel (0 = whole unit)."""
+
+    node: str
+    code: FaultCode
+    active: bool
+    channel: int
+    counter: int
+
+
+def _frame_for(table: dict[str, str], node: str, what: str) -> FrameSpec:
+    if node not in table:
+        raise ValueError(f"node = {node!r}: {what} frames exist for {sorted(table)}")
+    return FRAMES[table[node]]
+
+
+def _enum(enum: type[NodeState] | type[ControlRequest] | type[ControlTarget] | type[FaultCode],
+          value: int, where: str) -> int:
+    try:
+        return int(enum(value))
+    except ValueError:
+        raise ValueError(f"{where} = {value!r}: not a {enum.__name__}; valid: "
+                         f"{', '.join(f'{m.name}={m.value}' for m in enum)}") from None
+
+
+def encode_heartbeat(node: str, state: NodeState, counter: int) -> bytes:
+    """Heartbeat payload of ``node`` (HOST, ARM_DRIVE or AGV_DRIVE) with its state."""
+    spec = _frame_for(HEARTBEAT_FRAMES, node, "heartbeat")
+    raw = [0, raw_counter(spec, counter), _enum(NodeState, state, f"{spec.name}.State")]
+    return CODECS[spec.name].pack(raw)
+
+
+def decode_heartbeat(data: bytes | bytearray, node: str) -> Heartbeat:
+    """Heartbeat of ``node``; an undefined state byte raises ValueError (no E2E check)."""
+    spec = _frame_for(HEARTBEAT_FRAMES, node, "heartbeat")
+    _, counter, state = CODECS[spec.name].unpack(data)
+    return Heartbeat(node, NodeState(_enum(NodeState, state, f"{spec.name}.State")), counter)
+
+
+def encode_control(request: ControlRequest, target: ControlTarget, counter: int) -> bytes:
+    """CONTROL payload: enable/arm/e-stop ``request`` for ``target``."""
+    raw = [0, raw_counter(_CONTROL, counter),
+           _enum(ControlTarget, target, "CONTROL.Target"),
+           _enum(ControlRequest, request, "CONTROL.Request")]
+    return CODECS["CONTROL"].pack(raw)
+
+
+def decode_control(data: bytes | bytearray) -> ControlCommand:
+    """Request, target and counter of a CONTROL payload (no E2E check)."""
+    _, counter, target, request = CODECS["CONTROL"].unpack(data)
+    return ControlCommand(ControlRequest(_enum(ControlRequest, request, "CONTROL.Request")),
+                          ControlTarget(_enum(ControlTarget, target, "CONTROL.Target")),
+                          counter)
+
+
+def encode_fault(node: str, code: FaultCode, active: bool, channel: int, counter: int) -> bytes:
+    """Fault payload of ``node`` (ARM_DRIVE or AGV_DRIVE); channel 0..7, 0 = whole unit."""
+    spec = _frame_for(FAULT_FRAMES, node, "fault")
+    if isinstance(channel, bool) or not isinstance(channel, int) \
+            or not 0 <= channel <= MAX_FAULT_CHANNEL:
+        raise ValueError(f"{spec.name}.Channel = {channel!r}: must be an int in "
+                         f"0..{MAX_FAULT_CHANNEL}")
+    raw = [0, raw_counter(spec, counter), int(bool(active)), channel,
+           _enum(FaultCode, code, f"{spec.name}.FaultCode")]
+    return CODECS[spec.name].pack(raw)
+
+
+def decode_fault(data: bytes | bytearray, node: str) -> FaultReport:
+    """Fault report of ``node`` (no E2E check); an undefined code raises ValueError."""
+    spec = _frame_for(FAULT_FRAMES, node, "fault")
+    _, counter, active, channel, code = CODECS[spec.name].unpack(data)
+    return FaultReport(node, FaultCode(_enum(FaultCode, code, f"{spec.name}.FaultCode")),
+                       bool(active), channel, counter)

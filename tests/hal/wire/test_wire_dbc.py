@@ -1,0 +1,84 @@
+"""The DBC parses with cantools (strict) and holds exactly the documented frames and signals."""
+
+from __future__ import annotations
+
+import importlib.resources
+
+import cantools
+from cantools.database.can import Database
+
+from hal.wire import ControlRequest, ControlTarget, FaultCode, NodeState
+from hal.wire.layout import FRAMES
+
+E2E = ("CRC", "Counter")
+HEADS = tuple(f"Head{h}{f}" for h in range(1, 5) for f in ("Guide", "Code", "Sync", "CodeLatched"))
+JOINT = E2E + ("TorqueEnabled", "TorqueLimited", "Fault", "Position", "Velocity")
+FAULT = E2E + ("Active", "Channel", "FaultCode")
+# As documented in docs/wire-protocol.md: (ID, sender, length, cycle ms, signals).
+DOCUMENTED = {
+    "CONTROL": (0x010, "HOST", 3, None, E2E + ("Target", "Request")),
+    "ARM_FAULT": (0x020, "ARM_DRIVE", 3, None, FAULT),
+    "AGV_FAULT": (0x021, "AGV_DRIVE", 3, None, FAULT),
+    "TORQUE_CMD": (0x100, "HOST", 8, 1, E2E + ("Torque1", "Torque2", "Torque3")),
+    "JOINT1_STATE": (0x111, "ARM_DRIVE", 7, 1, JOINT),
+    "JOINT2_STATE": (0x112, "ARM_DRIVE", 7, 1, JOINT),
+    "JOINT3_STATE": (0x113, "ARM_DRIVE", 7, 1, JOINT),
+    "WHEEL_CMD": (0x200, "HOST", 6, 1, E2E + ("LeftSpeed", "RightSpeed")),
+    "READING_HEADS": (0x210, "AGV_DRIVE", 8, 1,
+                      E2E + HEADS + tuple(f"Head{h}SyncEdges" for h in range(1, 5))),
+    "WHEEL_ODOMETRY": (0x211, "AGV_DRIVE", 6, 1, E2E + ("LeftTicks", "RightTicks")),
+    "HOST_HEARTBEAT": (0x700, "HOST", 3, 100, E2E + ("State",)),
+    "ARM_HEARTBEAT": (0x701, "ARM_DRIVE", 3, 100, E2E + ("State",)),
+    "AGV_HEARTBEAT": (0x702, "AGV_DRIVE", 3, 100, E2E + ("State",)),
+}
+
+
+def test_packaged_dbc_is_reachable_as_package_data() -> None:
+    resource = importlib.resources.files("hal.wire") / "rtloop.dbc"
+    assert resource.is_file()
+    assert "BO_ 256 TORQUE_CMD" in resource.read_text()
+
+
+def test_dbc_loads_strict_and_has_the_documented_messages(dbc: Database) -> None:
+    got = {m.name: (m.frame_id, m.senders[0], m.length, m.cycle_time,
+                    tuple(s.name for s in m.signals)) for m in dbc.messages}
+    assert got == DOCUMENTED
+
+
+def test_strict_loading_rejects_overlapping_signals(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    text = (importlib.resources.files("hal.wire") / "rtloop.dbc").read_text()
+    broken = text.replace("SG_ Torque2 : 32|16@1-", "SG_ Torque2 : 24|16@1-")
+    path = tmp_path / "broken.dbc"
+    path.write_text(broken)
+    try:
+        cantools.database.load_file(str(path), strict=True)
+    except cantools.database.errors.Error as exc:
+        assert "overlap" in str(exc).lower()
+    else:
+        raise AssertionError("overlapping signals were accepted")
+
+
+def test_every_frame_is_e2e_protected_with_distinct_data_ids() -> None:
+    seen: set[int] = set()
+    for spec in FRAMES.values():
+        assert [(s.name, s.field, s.shift, s.bits) for s in spec.signals[:2]] == [
+            ("CRC", 0, 0, 8), ("Counter", spec.signals[1].field, spec.signals[1].shift, 4)]
+        assert len(spec.data_ids) == 16
+        seen.update(spec.data_ids)
+    assert len(seen) == 16 * len(FRAMES)
+
+
+def test_value_tables_are_the_generated_enums(dbc: Database) -> None:
+    tables = dbc.dbc.value_tables
+    for enum in (NodeState, ControlRequest, ControlTarget, FaultCode):
+        assert {m.value: m.name for m in enum} == dict(tables[enum.__name__])
+    for name in ("HOST_HEARTBEAT", "ARM_HEARTBEAT", "AGV_HEARTBEAT"):
+        assert dict(dbc.get_message_by_name(name).get_signal_by_name("State").choices) \
+            == dict(tables["NodeState"])
+    for name in ("ARM_FAULT", "AGV_FAULT"):
+        assert dbc.get_message_by_name(name).get_signal_by_name("FaultCode").choices \
+            == tables["FaultCode"]
+
+
+def test_bitrate_is_one_megabit(dbc: Database) -> None:
+    assert dbc.dbc.attributes["Baudrate"].value == 1_000_000
