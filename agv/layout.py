@@ -5,7 +5,7 @@
 * n: the smallest that fits (open: ``cells - n + 1`` windows; loop: ``cells``
   windows; several segments: all their cells in one period), unless taps are given.
 * Polynomial: ``poly="table"`` takes PRIMITIVE_TAPS[n]; ``"best"`` the top of
-  ``rank_polynomials(n, look_ahead)``; or explicit taps (checked for primitivity).
+  ``rank_polynomials(n, look_ahead)`` (look_ahead None = n, the decoder default); or explicit taps (checked for primitivity).
 * Ranges: segments take consecutive ranges of one sequence; a range is moved on (a
   gap left) until no window straddling a declared junction decodes on the track, and
   a loop's start is moved on until its wrap-around windows are unique.
@@ -75,7 +75,7 @@ def build_track(
     *,
     closed: bool = False,
     poly: str | Sequence[int] = "table",
-    look_ahead: int = 4,
+    look_ahead: int | None = None,
     junctions: Sequence[tuple[int, int]] | None = None,
     names: Sequence[str] | None = None,
     seed: int = 1,
@@ -117,7 +117,8 @@ def build_track(
                 f"segment lengths {list(segment_lengths_m)} give {min(cells)} cells, fewer than "
                 f"n={n}; every segment needs at least n cells: lengthen it or reduce q_m"
             )
-        track = _place(_lfsr(n, poly, look_ahead, seed), q_m, cells, seg_names, closed, joins)
+        k_rank = n if look_ahead is None else look_ahead
+        track = _place(_lfsr(n, poly, k_rank, seed), q_m, cells, seg_names, closed, joins)
         if track is not None:
             return track
     raise ValueError(

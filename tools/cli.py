@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 # name -> module; add a line here to add a subcommand.
 SUBCOMMANDS: dict[str, str] = {
+    "agv": "tools.agv",
     "casestudy": "tools.casestudy",
     "gains": "tools.gains",
 }

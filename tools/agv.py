@@ -1,0 +1,127 @@
+"""rtloop agv: the absolutely encoded AGV guide-path (Petriu 1991).
+
+  rtloop agv track  --length-m L --q-m Q [--poly table|best|TAPS] --out DIR
+  rtloop agv decode --manifest M --samples FILE.csv [--direction +1|-1|column]
+
+`track` writes DIR/track.json (the manifest) and DIR/tiles/*.svg (1:1 artwork);
+`decode` writes CSV `sample,state,position` (one row per sample).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+HELP = "AGV encoded guide-path: design/print a code track, decode head samples"
+
+# action name -> "module" or "module:attribute"; the target defines HELP,
+# add_arguments(parser) and run(args) -> int. Add a line to add an action.
+ACTIONS: dict[str, str] = {
+    "track": "tools.agv:TRACK",
+    "decode": "tools.agv:DECODE",
+}
+
+
+def _resolve(target: str) -> Any:
+    module_name, _, attr = target.partition(":")
+    module = importlib.import_module(module_name)
+    return getattr(module, attr) if attr else module
+
+
+def _track_arguments(p: argparse.ArgumentParser) -> None:
+    group = p.add_mutually_exclusive_group(required=True)
+    group.add_argument("--length-m", type=float, help="track length in metres (one segment)")
+    group.add_argument("--segments-m", help="comma-separated segment lengths in metres")
+    p.add_argument("--q-m", type=float, required=True, help="quantization step (cell length), m")
+    p.add_argument("--poly", default="table",
+                   help="'table' (default), 'best' (ranked by window distance) or taps '20,17'")
+    p.add_argument("--closed", action="store_true", help="closed loop (one segment, even cells)")
+    p.add_argument("--look-ahead", type=int, default=None,
+                   help="decoder look-ahead k recorded in the manifest (default n)")
+    p.add_argument("--tile-length-m", type=float, default=0.25, help="artwork tile length, m")
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+
+
+def _track_run(args: argparse.Namespace) -> int:
+    from agv.artwork import ArtworkStyle, all_tiles
+    from agv.layout import build_track
+    from agv.lfsr import parse_taps
+    from agv.manifest import write_manifest
+
+    lengths = ([args.length_m] if args.length_m is not None
+               else [_float("--segments-m", v) for v in args.segments_m.split(",")])
+    poly = args.poly if args.poly in ("table", "best") else parse_taps(args.poly)
+    style = ArtworkStyle(tile_length_m=args.tile_length_m)
+    k = args.look_ahead
+    track = build_track(lengths, args.q_m, closed=args.closed, poly=poly, look_ahead=k)
+    tiles_dir = args.out / "tiles"
+    tiles_dir.mkdir(parents=True, exist_ok=True)
+    write_manifest(track, args.out / "track.json", k)
+    tiles = all_tiles(track, style)
+    for name, svg in tiles:
+        (tiles_dir / name).write_text(svg)
+    print(f"n={track.n} taps={','.join(map(str, track.lfsr.taps))} cells={track.cells} "
+          f"length={track.length_m:g} m segments={len(track.segments)} tiles={len(tiles)} "
+          f"-> {args.out}")
+    return 0
+
+
+def _decode_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--manifest", type=Path, required=True, help="track.json from `agv track`")
+    p.add_argument("--samples", type=Path, required=True, help="CSV with header sync,code[,direction]")
+    p.add_argument("--direction", default=None, help="+1, -1 or 'column' (default: column)")
+    p.add_argument("--look-ahead", type=int, default=None, help="k (default: the manifest's)")
+    p.add_argument("--out", type=Path, default=None, help="output CSV (default stdout)")
+
+
+def _decode_run(args: argparse.Namespace) -> int:
+    import json
+
+    from agv.decoder import SerialDecoder
+    from agv.manifest import load_manifest
+    from agv.samples import choose_direction, format_rows, parse_samples
+
+    track = load_manifest(args.manifest)
+    k = args.look_ahead
+    if k is None:
+        k = json.loads(args.manifest.read_text()).get("look_ahead_k")
+    with args.samples.open() as f:
+        samples = parse_samples(f, str(args.samples))
+    direction = choose_direction(samples, args.direction)
+    states, positions = SerialDecoder(track, k).feed_many(samples.sync, samples.code, direction)
+    text = "\n".join(format_rows(states, positions)) + "\n"
+    if args.out is None:
+        sys.stdout.write(text)
+    else:
+        args.out.write_text(text)
+    return 0
+
+
+def _float(name: str, text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"{name}: {text!r} is not a number of metres") from None
+
+
+TRACK = SimpleNamespace(HELP="design a code track: JSON manifest and 1:1 SVG tiles",
+                        add_arguments=_track_arguments, run=_track_run)
+DECODE = SimpleNamespace(HELP="decode sync/code head samples (CSV) to positions",
+                         add_arguments=_decode_arguments, run=_decode_run)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="agv_action", required=True, metavar="ACTION")
+    for name, target in ACTIONS.items():
+        action = _resolve(target)
+        p = sub.add_parser(name, help=action.HELP, description=action.HELP)
+        action.add_arguments(p)
+        p.set_defaults(_agv_run=action.run)
+
+
+def run(args: argparse.Namespace) -> int:
+    return int(args._agv_run(args))
