@@ -87,9 +87,10 @@ class _Table:
 
     def table(self, key: str) -> _Table:
         self.used.add(key)
+        name = f"{self.name}.{key}" if self.name else key
         if key not in self.data:
-            raise ConfigError(f"{self.source}: missing table [{self.name}.{key}]")
-        return _Table(self.source, f"{self.name}.{key}", self.data[key])
+            raise ConfigError(f"{self.source}: missing table [{name}]")
+        return _Table(self.source, name, self.data[key])
 
     def number(self, key: str, lo: float, hi: float, unit: str, *, lo_open: bool = False,
                default: float | None = None, name: str | None = None, value: Any = None) -> float:
@@ -135,7 +136,8 @@ class _Table:
     def finish(self) -> None:
         unknown = sorted(set(self.data) - self.used)
         if unknown:
-            raise ConfigError(f"{self.source}: unknown key(s) {unknown} in [{self.name}]; "
+            where = f"[{self.name}]" if self.name else "the top level"
+            raise ConfigError(f"{self.source}: unknown key(s) {unknown} in {where}; "
                               f"valid keys: {sorted(self.used)}")
 
 
@@ -159,7 +161,7 @@ def load_config(path: str | Path | None = None) -> Config:
 
 
 def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
-    top = _Table(source, "top level", data)
+    top = _Table(source, "", data)
     robot_t = top.table("robot")
     model = robot_t.data.get("model")
     robot_t.used.add("model")

@@ -1,0 +1,174 @@
+"""Stability conditions of Tomei 1991 (Theorems 2-5) for a configured arm and gains.
+
+Bounds over the whole configuration space (B, C and e of eq. 36 depend on q2, q3
+only, periodically, so a grid over [-pi, pi)^2 refined around its maximisers
+covers it) and over the payload interval [0, max(true, nominal)] (B is affine in
+m_p, so lambda_m(B) is concave and lambda_M(B) convex in m_p: the extremes are at
+the interval ends):
+
+    M1    = max_q ||de/dq||            (7), true payload         M2 likewise for e^ (16)
+    lambda_m(B), lambda_M(B)           k_C = max ||C(q, qd)|| / ||qd||    (4)
+
+    Theorem 2:  lambda_m(Kp) > M1                  (PD with e(q0), eq. 6)
+    Theorem 3:  lambda_m(Kp) > M1 + M2             (PD with e^(q), eq. 14)
+    (21):       gamma > max{ 2 lambda_M(B) / sqrt(lambda_m(B) lambda_m(Kp)),
+                  [ (lambda_M(Kd) + lambda_M(F))^2 / (2 lambda_m(Kp)) + 4 lambda_M(B)
+                    + k_C / sqrt 2 ] / lambda_m(Kd) }                   (Theorem 4, APD)
+    (30):       as (21) with lambda_M(Kd) + lambda_M(F) + k_C M, M >= ||qd_d||  (Theorem 5)
+
+The first term of (21) follows the proof of Theorem 4 (the scanned equation has a
+misplaced bracket). k_C is a sampled maximum over q and unit qd directions, refined
+locally; it approaches the supremum from below.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from control.config import Config
+from control.tomei3 import ArmParameters
+
+GRID = 241  # points per axis of the (q2, q3) grid before refinement
+
+
+def _theta(params: ArmParameters, payload_kg: float) -> np.ndarray:
+    return np.array(params.at_payload(payload_kg))
+
+
+def _gravity_jacobian_norm(theta: np.ndarray, q2: np.ndarray, q3: np.ndarray) -> np.ndarray:
+    b1, b2 = theta[8], theta[9]
+    s2, s23 = np.sin(q2), np.sin(q2 + q3)
+    j = np.zeros(q2.shape + (2, 2))
+    j[..., 0, 0] = -b1 * s2 - b2 * s23
+    j[..., 0, 1] = -b2 * s23
+    j[..., 1, 0] = -b2 * s23
+    j[..., 1, 1] = -b2 * s23
+    return np.linalg.norm(j, ord=2, axis=(-2, -1))  # row/column of q1 are zero
+
+
+def _inertia(theta: np.ndarray, q2: np.ndarray, q3: np.ndarray) -> np.ndarray:
+    a1, a2, a3, a4, a5, a6, a7, a8 = theta[:8]
+    c2, c23, c3 = np.cos(q2), np.cos(q2 + q3), np.cos(q3)
+    b = np.zeros(q2.shape + (3, 3))
+    b[..., 0, 0] = a1 + a2 * c2 ** 2 + a3 * c23 ** 2 + a4 * c2 * c23
+    b[..., 1, 1] = a5 + a4 * c3
+    b[..., 1, 2] = b[..., 2, 1] = a6 + a7 * c3
+    b[..., 2, 2] = a8
+    return b
+
+
+def _coriolis_gain(theta: np.ndarray, q2: np.ndarray, q3: np.ndarray,
+                   directions: np.ndarray) -> np.ndarray:
+    """max over unit qd in ``directions`` of ||C(q, qd)||_2, per grid point."""
+    a2, a3, a4, a7 = theta[1], theta[2], theta[3], theta[6]
+    c2, s2, c23, s23, s3 = np.cos(q2), np.sin(q2), np.cos(q2 + q3), np.sin(q2 + q3), np.sin(q3)
+    d3_11 = -2 * a3 * c23 * s23 - a4 * c2 * s23
+    d2_11 = -2 * a2 * c2 * s2 + d3_11 - a4 * s2 * c23
+    d3_22, d3_23 = -a4 * s3, -a7 * s3
+    # dB[k][i][j] nonzero entries; C_ij = 1/2 sum_k (dB_ij/dq_k + dB_ik/dq_j - dB_jk/dq_i) qd_k
+    shape = q2.shape
+    db = np.zeros(shape + (3, 3, 3))
+    db[..., 1, 0, 0] = d2_11
+    db[..., 2, 0, 0] = d3_11
+    db[..., 2, 1, 1] = d3_22
+    db[..., 2, 1, 2] = db[..., 2, 2, 1] = d3_23
+    # Christoffel symbols c[i, j, k]
+    chris = 0.5 * (np.einsum("...kij->...ijk", db) + np.einsum("...jik->...ijk", db)
+                   - np.einsum("...ijk->...ijk", db))
+    cmat = np.einsum("...ijk,dk->...dij", chris, directions)
+    return np.linalg.norm(cmat, ord=2, axis=(-2, -1)).max(axis=-1)
+
+
+def _sphere(n: int) -> np.ndarray:
+    """n unit vectors spread over the sphere (Fibonacci lattice)."""
+    i = np.arange(n) + 0.5
+    phi = np.arccos(1 - 2 * i / n)
+    theta = math.pi * (1 + 5 ** 0.5) * i
+    return np.stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)], -1)
+
+
+def _grid_max(fn: Any, sign: float = 1.0, points: int = GRID) -> float:
+    """max of sign * fn(q2, q3) over [-pi, pi)^2: grid, then three zoomed grids at the best point."""
+    g = np.linspace(-math.pi, math.pi, points, endpoint=False)
+    q2, q3 = np.meshgrid(g, g, indexing="ij")
+    vals = sign * fn(q2, q3)
+    idx = np.unravel_index(np.argmax(vals), vals.shape)
+    c2, c3, best = q2[idx], q3[idx], vals[idx]
+    step = 2 * math.pi / points
+    for _ in range(3):
+        f = np.linspace(-step, step, 21)
+        z2, z3 = np.meshgrid(c2 + f, c3 + f, indexing="ij")
+        v = sign * fn(z2, z3)
+        j = np.unravel_index(np.argmax(v), v.shape)
+        if v[j] > best:
+            c2, c3, best = z2[j], z3[j], v[j]
+        step /= 20
+    return float(sign * best)
+
+
+@dataclass(frozen=True)
+class Bounds:
+    m1: float
+    m2: float
+    lambda_min_b: float
+    lambda_max_b: float
+    k_c: float
+
+
+def compute_bounds(config: Config) -> Bounds:
+    par = config.robot.params
+    true_th = _theta(par, config.robot.payload_kg)
+    nom_th = _theta(par, config.controller.nominal_payload_kg)
+    m_hi = max(config.robot.payload_kg, config.controller.nominal_payload_kg)
+    ends = [_theta(par, 0.0), _theta(par, m_hi)]
+    lam_min = min(_grid_max(lambda a, b, t=t: np.linalg.eigvalsh(_inertia(t, a, b))[..., 0], -1.0)
+                  for t in ends)
+    lam_max = max(_grid_max(lambda a, b, t=t: np.linalg.eigvalsh(_inertia(t, a, b))[..., -1])
+                  for t in ends)
+    # k_C: a coarse grid with 200 directions, zoomed around the best point (a sampled
+    # maximum: it approaches the supremum from below).
+    dirs = _sphere(200)
+    k_c = max(_grid_max(lambda a, b, t=t: _coriolis_gain(t, a, b, dirs), points=49) for t in ends)
+    return Bounds(
+        m1=_grid_max(lambda a, b: _gravity_jacobian_norm(true_th, a, b)),
+        m2=_grid_max(lambda a, b: _gravity_jacobian_norm(nom_th, a, b)),
+        lambda_min_b=lam_min, lambda_max_b=lam_max, k_c=k_c,
+    )
+
+
+def _condition(name: str, law: str, value: float, bound: float) -> dict[str, Any]:
+    holds = value > bound
+    return {"name": name, "law": law, "value": value, "bound": bound, "holds": holds,
+            "margin": value - bound, "ratio": value / bound if bound else math.inf}
+
+
+def check_conditions(config: Config, bounds: Bounds | None = None,
+                     max_desired_speed_rad_s: float = 1.0) -> dict[str, Any]:
+    """Evaluate Theorems 2-5 for the configured gains; returns a JSON-ready report."""
+    b = bounds or compute_bounds(config)
+    c = config.controller
+    kp_m = min(c.kp)
+    kd_m, kd_M = min(c.kd), max(c.kd)
+    f_M = max(config.robot.params.friction_nm_s_per_rad)
+    first = 2 * b.lambda_max_b / math.sqrt(b.lambda_min_b * kp_m)
+    tail = 4 * b.lambda_max_b + b.k_c / math.sqrt(2)
+    g21 = max(first, ((kd_M + f_M) ** 2 / (2 * kp_m) + tail) / kd_m)
+    speed = max_desired_speed_rad_s
+    g30 = max(first, ((kd_M + f_M + b.k_c * speed) ** 2 / (2 * kp_m) + tail) / kd_m)
+    t = config.tracking
+    return {
+        "bounds": asdict(b),
+        "gains": {"lambda_min_kp": kp_m, "lambda_min_kd": kd_m, "lambda_max_kd": kd_M,
+                  "lambda_max_f": f_M, "gamma": c.gamma, "tracking_gamma": t.gamma,
+                  "max_desired_speed_rad_s": speed},
+        "conditions": [
+            _condition("theorem2", "lambda_m(Kp) > M1", kp_m, b.m1),
+            _condition("theorem3", "lambda_m(Kp) > M1 + M2", kp_m, b.m1 + b.m2),
+            _condition("eq21", "gamma > gamma_min (Theorem 4, adaptive PD)", c.gamma, g21),
+            _condition("eq30", "gamma > gamma_min (Theorem 5, adaptive tracking)", t.gamma, g30),
+        ],
+    }

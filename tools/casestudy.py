@@ -1,0 +1,122 @@
+"""Reproduce the case study of Tomei 1991, Section VI (Figs. 1-4).
+
+Runs the four scenarios (initial end-effector error 24 or 412 mm, true payload 5 or
+0 kg, nominal 5 kg) with each regulator, sampled every 1 ms with the torque held
+(ZOH) and the arm integrated by RK4, and writes DIR/fig1.png .. fig4.png,
+DIR/payload_estimate.png and DIR/metrics.json, and prints the metrics as a table.
+
+examples:
+  rtloop casestudy --out out/casestudy
+  rtloop casestudy --out /tmp/cs --duration 5 --controllers pd,apd
+  rtloop casestudy --out out/fixed --arithmetic fixed     # integer controllers + overlay figure
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from control.casestudy import (DEFAULT_CONTROLLERS, SCENARIOS, config_summary, metrics,
+                               run_scenario)
+from control.config import load_config
+from control.factory import REGULATORS
+from tools.progress import Progress
+
+HELP = "reproduce the paper's case study (Section VI, Figs. 1-4) with figures and metrics"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", required=True, type=Path, help="output directory")
+    p.add_argument("--duration", type=float, default=20.0, metavar="S",
+                   help="simulated seconds per run (default 20)")
+    p.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS),
+                   help=f"comma-separated, from {sorted(REGULATORS)} (default pd,pid,pid_g,apd)")
+    p.add_argument("--arithmetic", choices=("float", "fixed"), default="float",
+                   help="float reference or the integer fixed-point controllers")
+    p.add_argument("--config", help="TOML configuration (default: the paper's arm)")
+
+
+def _controllers(spec: str, arithmetic: str) -> list[str]:
+    names = [s.strip() for s in spec.split(",") if s.strip()]
+    valid = sorted(REGULATORS)
+    if arithmetic == "fixed":
+        from control.fixed import FIXED_REGULATORS
+        valid = sorted(FIXED_REGULATORS)
+    bad = [n for n in names if n not in valid]
+    if not names or bad:
+        raise ValueError(f"--controllers {spec!r}: unknown {bad or 'empty list'}; "
+                         f"choose from {valid}")
+    return names
+
+
+def run(args: argparse.Namespace) -> int:
+    if not 0 < args.duration <= 3600:
+        raise ValueError(f"--duration {args.duration}: must be in (0, 3600] s")
+    config = load_config(args.config)
+    names = _controllers(args.controllers, args.arithmetic)
+    factories: dict[str, Any] = {"float": None}
+    if args.arithmetic == "fixed":
+        from control.fixed import make_fixed_regulator
+        factories["fixed"] = make_fixed_regulator
+    args.out.mkdir(parents=True, exist_ok=True)
+    from tools import figures
+
+    curves: dict[str, dict[str, Any]] = {a: {} for a in factories}
+    report: dict[str, Any] = {"config": config_summary(config, args.duration, args.arithmetic),
+                              "scenarios": {}}
+    estimates = {}
+    for sc in SCENARIOS:
+        entry: dict[str, Any] = {"initial_error_mm": sc.initial_error_mm,
+                                 "true_payload_kg": sc.true_payload_kg,
+                                 "nominal_payload_kg": config.controller.nominal_payload_kg,
+                                 "controllers": {}}
+        for arithmetic, factory in factories.items():
+            curves[arithmetic][sc.name] = {}
+            for name in names:
+                bar = Progress(f"{sc.name} {name} ({arithmetic})")
+                kw = {} if factory is None else {"factory": factory}
+                result, err = run_scenario(config, sc, name, args.duration, progress=bar, **kw)
+                bar.done(f"final error {err[-1]:.3g} mm")
+                curves[arithmetic][sc.name][name] = (result.t_s, err)
+                if arithmetic == args.arithmetic:
+                    entry["controllers"][name] = metrics(result, err)
+                    if name == "apd":
+                        estimates[sc.name] = (result.t_s, result.payload_estimate_kg,
+                                              sc.true_payload_kg)
+        report["scenarios"][sc.name] = entry
+        figures.error_figure(args.out / f"{sc.name}.png", sc.name, curves[args.arithmetic][sc.name])
+    if estimates:
+        figures.payload_figure(args.out / "payload_estimate.png", estimates)
+    if args.arithmetic == "fixed":
+        figures.overlay_figure(args.out / "fixed_vs_float.png", curves["float"], curves["fixed"])
+    (args.out / "metrics.json").write_text(json.dumps(report, indent=2) + "\n")
+    print(format_table(report))
+    print(f"\nwritten {args.out}/fig1.png .. fig4.png, payload_estimate.png, metrics.json")
+    return 0
+
+
+def _fmt(x: Any) -> str:
+    if x is None:
+        return "never"
+    return f"{x:.3g}"
+
+
+def format_table(report: dict[str, Any]) -> str:
+    lines = []
+    for scenario, entry in report["scenarios"].items():
+        lines.append(f"\n{scenario}: initial error {entry['initial_error_mm']:g} mm, true payload "
+                     f"{entry['true_payload_kg']:g} kg, nominal {entry['nominal_payload_kg']:g} kg")
+        first = next(iter(entry["controllers"].values()))
+        times = list(first["error_mm"])
+        head = (f"  {'controller':<10}" + "".join(f"{'e(' + t + 's) mm':>12}" for t in times)
+                + f"{'settle 1mm':>11}{'0.1mm':>8}{'0.01mm':>8}{'peak N m':>10}{'m^ kg':>8}")
+        lines.append(head)
+        for name, m in entry["controllers"].items():
+            s = m["settling_s"]
+            est = m["payload_estimate_kg"]
+            lines.append(f"  {name:<10}" + "".join(f"{m['error_mm'][t]:>12.3g}" for t in times)
+                         + f"{_fmt(s['1mm']):>11}{_fmt(s['0.1mm']):>8}{_fmt(s['0.01mm']):>8}"
+                         + f"{m['peak_torque_nm']:>10.0f}{'-' if est is None else f'{est:.3f}':>8}")
+    return "\n".join(lines)
