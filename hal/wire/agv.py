@@ -17,8 +17,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
-from hal.wire.codec import CODECS, raw_counter, raw_from_physical
+from hal.wire.codec import CODECS, raw_counter
 from hal.wire.layout import FRAMES, require_signals
 
 N_HEADS = 4
@@ -44,9 +45,12 @@ class WheelCommand:
     counter: int
 
 
-@dataclass(frozen=True, slots=True)
-class HeadReading:
-    """One reading head: three track levels, the latched code bit and its sync edge count."""
+class HeadReading(NamedTuple):
+    """One reading head: three track levels, the latched code bit and its sync edge count.
+
+    A NamedTuple rather than a frozen dataclass: four are built per frame at 1 kHz and a
+    frozen dataclass costs about five times as much to construct.
+    """
 
     guide: bool
     code: bool
@@ -74,10 +78,9 @@ class WheelOdometry:
 
 def encode_wheel_command(left_speed_m_s: float, right_speed_m_s: float, counter: int) -> bytes:
     """WHEEL_CMD payload; strict: speeds outside +-32.767 m/s raise ValueError."""
-    sigs = _WHEEL.signals
-    return CODECS["WHEEL_CMD"].pack([0, raw_counter(_WHEEL, counter),
-                                     raw_from_physical(_WHEEL, sigs[2], left_speed_m_s),
-                                     raw_from_physical(_WHEEL, sigs[3], right_speed_m_s)])
+    codec = CODECS["WHEEL_CMD"]
+    return codec.pack([0, raw_counter(_WHEEL, counter), codec.to_raw(2, left_speed_m_s),
+                       codec.to_raw(3, right_speed_m_s)])
 
 
 def decode_wheel_command(data: bytes | bytearray) -> WheelCommand:
@@ -94,10 +97,13 @@ def encode_reading_heads(heads: Sequence[HeadReading], counter: int) -> bytes:
     for h in heads:
         raw.extend((int(bool(h.guide)), int(bool(h.code)), int(bool(h.sync)),
                     int(bool(h.code_latched))))
+    codec = CODECS["READING_HEADS"]
     for k, h in enumerate(heads):
-        raw.append(raw_from_physical(_HEADS, _HEADS.signals[2 + 4 * N_HEADS + k],
-                                     h.sync_edges))
-    return CODECS["READING_HEADS"].pack(raw)
+        if h.sync_edges.__class__ is not int:
+            raise ValueError(f"READING_HEADS.Head{k + 1}SyncEdges = {h.sync_edges!r}: "
+                             "must be an int")
+        raw.append(codec.to_raw(2 + 4 * N_HEADS + k, h.sync_edges))
+    return codec.pack(raw)
 
 
 def decode_reading_heads(data: bytes | bytearray) -> ReadingHeads:
@@ -115,9 +121,9 @@ def encode_wheel_odometry(left_ticks: int, right_ticks: int, counter: int) -> by
     for sig, ticks in zip(sigs[2:], (left_ticks, right_ticks)):
         if isinstance(ticks, bool) or not isinstance(ticks, int):
             raise ValueError(f"WHEEL_ODOMETRY.{sig.name} = {ticks!r}: must be an int")
-    return CODECS["WHEEL_ODOMETRY"].pack([0, raw_counter(_ODO, counter),
-                                          raw_from_physical(_ODO, sigs[2], left_ticks),
-                                          raw_from_physical(_ODO, sigs[3], right_ticks)])
+    codec = CODECS["WHEEL_ODOMETRY"]
+    return codec.pack([0, raw_counter(_ODO, counter), codec.to_raw(2, left_ticks),
+                       codec.to_raw(3, right_ticks)])
 
 
 def decode_wheel_odometry(data: bytes | bytearray) -> WheelOdometry:

@@ -11,7 +11,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from hal.wire.codec import CODECS, raw_counter, raw_from_physical
+from hal.wire.codec import CODECS, raw_counter
 from hal.wire.layout import FRAMES, JOINT_STATE_IDS, require_signals
 
 ENCODER_COUNTS_PER_REV = 1 << 20
@@ -62,9 +62,10 @@ def encode_torque_command(torques_nm: Sequence[float], counter: int) -> bytes:
     """TORQUE_CMD payload for three joint torques (N m); strict: out of range raises."""
     if len(torques_nm) != N_JOINTS:
         raise ValueError(f"TORQUE_CMD: torques_nm has {len(torques_nm)} values, expected 3")
-    raw = [0, raw_counter(_CMD, counter)]
-    raw.extend(raw_from_physical(_CMD, sig, t) for sig, t in zip(_TORQUE_SIGS, torques_nm))
-    return _CMD_CODEC.pack(raw)
+    t1, t2, t3 = torques_nm
+    to_raw = _CMD_CODEC.to_raw
+    return _CMD_CODEC.pack([0, raw_counter(_CMD, counter), to_raw(2, t1), to_raw(3, t2),
+                            to_raw(4, t3)])
 
 
 def decode_torque_command(data: bytes | bytearray) -> TorqueCommand:
@@ -108,10 +109,10 @@ def encode_joint_state(joint: int, position_rad: float, velocity_rad_s: float, c
         lim = _POS.raw_max * math.tau / counts_per_rev
         raise ValueError(f"{spec.name}.Position = {position_rad!r} rad is outside "
                          f"[{-lim:.6g}, {lim:.6g}] rad at {counts_per_rev} counts/rev")
-    raw = [0, raw_counter(spec, counter), int(bool(torque_enabled)),
-           int(bool(torque_limited)), int(bool(fault)), counts,
-           raw_from_physical(spec, _VEL, velocity_rad_s)]
-    return _STATE_CODECS[joint - 1].pack(raw)
+    codec = _STATE_CODECS[joint - 1]
+    return codec.pack([0, raw_counter(spec, counter), int(bool(torque_enabled)),
+                       int(bool(torque_limited)), int(bool(fault)), counts,
+                       codec.to_raw(6, velocity_rad_s)])
 
 
 def decode_joint_state(data: bytes | bytearray, joint: int,

@@ -2,7 +2,8 @@
 
 A :class:`FrameCodec` packs raw integers (one per signal, in DBC order) with a single
 ``struct.Struct`` built from the generated layout: a signal that fills a struct field is
-passed straight through, smaller ones are shifted and masked into an unsigned field. Scaling
+passed straight through, smaller ones are shifted and masked into an unsigned field. The
+pack/unpack functions are generated as straight-line Python once per frame at import. Scaling
 (physical = raw * scale + offset, encoding rounds half to even like cantools) and the strict
 range check are here too, so the typed frame modules stay small.
 """
@@ -11,8 +12,9 @@ from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from types import MappingProxyType
+from typing import Any
 
 from hal.wire.e2e import e2e_crc
 from hal.wire.layout import FRAMES, FrameSpec, SignalSpec
@@ -46,62 +48,94 @@ def physical_from_raw(sig: SignalSpec, raw: int) -> Physical:
     return raw * sig.scale + sig.offset
 
 
+def _field_members(spec: FrameSpec) -> list[list[tuple[int, SignalSpec]]]:
+    members: list[list[tuple[int, SignalSpec]]] = [[] for _ in spec.struct_format[1:]]
+    for i, sig in enumerate(spec.signals):
+        members[sig.field].append((i, sig))
+    return members
+
+
+def _is_direct(code: str, members: list[tuple[int, SignalSpec]]) -> bool:
+    """A field holding one signal at shift 0 as wide as its struct code is passed as is."""
+    return len(members) == 1 and members[0][1].shift == 0 \
+        and members[0][1].bits == 8 * struct.calcsize(code)
+
+
+def pack_source(spec: FrameSpec) -> str:
+    """Python source of the frame's ``pack(raw) -> bytes`` (one struct call plus the CRC)."""
+    exprs = []
+    for code, members in zip(spec.struct_format[1:], _field_members(spec)):
+        if _is_direct(code, members):
+            exprs.append(f"raw[{members[0][0]}]" if members[0][0] else "0")
+            continue
+        parts = [f"(raw[{i}] & {(1 << sig.bits) - 1:#x}) << {sig.shift}"
+                 for i, sig in members if i]
+        exprs.append(" | ".join(parts) or "0")
+    counter = spec.index("Counter")
+    return (f"def pack(raw):\n"
+            f"    body = bytearray(_struct_pack({', '.join(exprs)}))\n"
+            f"    body[0] = _crc(body, _ids[raw[{counter}] & 15])\n"
+            f"    return bytes(body)\n")
+
+
+def unpack_source(spec: FrameSpec) -> str:
+    """Python source of the frame's ``unpack(data) -> list[int]`` (raw values, DBC order)."""
+    exprs = [""] * len(spec.signals)
+    for k, (code, members) in enumerate(zip(spec.struct_format[1:], _field_members(spec))):
+        for i, sig in members:
+            if _is_direct(code, members):
+                exprs[i] = f"f{k}"
+                continue
+            value = f"((f{k} >> {sig.shift}) & {(1 << sig.bits) - 1:#x})"
+            sign = 1 << (sig.bits - 1)
+            exprs[i] = f"(({value} ^ {sign:#x}) - {sign:#x})" if sig.signed else value
+    names = "".join(f"f{k}, " for k in range(len(spec.struct_format) - 1))
+    return (f"def unpack(data):\n"
+            f"    if len(data) != {spec.length}:\n"
+            f"        _bad_length(data)\n"
+            f"    {names}= _struct_unpack(data)\n"
+            f"    return [{', '.join(exprs)}]\n")
+
+
 class FrameCodec:
-    """Pack/unpack one frame's raw signal values; :meth:`pack` also writes the E2E CRC."""
+    """Pack/unpack one frame's raw signal values; :meth:`pack` also writes the E2E CRC.
+
+    ``pack`` and ``unpack`` are compiled once per frame from :func:`pack_source` and
+    :func:`unpack_source` (straight-line code around one ``struct.Struct`` call).
+    """
 
     def __init__(self, spec: FrameSpec) -> None:
         self.spec = spec
-        self._struct = struct.Struct(spec.struct_format)
-        if self._struct.size != spec.length:
+        packer = struct.Struct(spec.struct_format)
+        if packer.size != spec.length:
             raise ValueError(f"{spec.name}: struct {spec.struct_format!r} is "
-                             f"{self._struct.size} bytes, DBC length {spec.length}")
-        n_fields = len(spec.struct_format) - 1
-        self._plan: list[list[tuple[int, int, int, int]]] = [[] for _ in range(n_fields)]
-        for i, sig in enumerate(spec.signals):
-            sign_bit = 1 << (sig.bits - 1) if sig.signed else 0
-            self._plan[sig.field].append((i, sig.shift, (1 << sig.bits) - 1, sign_bit))
-        # A field holding one signal at shift 0 whose struct code has its width is direct.
-        self._direct = [len(p) == 1 and p[0][1] == 0
-                        and p[0][2] == (1 << (8 * struct.calcsize(code))) - 1
-                        for p, code in zip(self._plan, spec.struct_format[1:])]
-        self._counter_index = spec.index("Counter")
+                             f"{packer.size} bytes, DBC length {spec.length}")
+        namespace: dict[str, Any] = {"_struct_pack": packer.pack, "_crc": e2e_crc,
+                                     "_struct_unpack": packer.unpack,
+                                     "_ids": spec.data_ids, "_bad_length": self._bad_length}
+        for source in (pack_source(spec), unpack_source(spec)):
+            exec(compile(source, f"<hal.wire codec {spec.name}>", "exec"), namespace)
+        self.pack: Callable[[Sequence[int]], bytes] = namespace["pack"]
+        self.pack.__doc__ = "Frame bytes from raw values (CRC slot ignored), E2E CRC set."
+        self.unpack: Callable[[bytes | bytearray], list[int]] = namespace["unpack"]
+        self.unpack.__doc__ = "Raw values of all signals in DBC order; ValueError on length."
+        self._bounds = [(s.minimum - abs(s.scale) * 1e-6, s.maximum + abs(s.scale) * 1e-6,
+                         s.scale, s.offset, s.scale == 1 and s.offset == 0)
+                        for s in spec.signals]
 
-    def pack(self, raw: Sequence[int]) -> bytes:
-        """Bytes of the frame from raw values (CRC slot ignored), with its E2E CRC set.
+    def _bad_length(self, data: bytes | bytearray) -> None:
+        raise ValueError(f"{self.spec.name}: payload is {len(data)} bytes, "
+                         f"expected {self.spec.length}")
 
-        Raw values are not range checked here: use :func:`raw_from_physical` or
-        :meth:`encode` for checked input.
-        """
-        fields = []
-        for direct, plan in zip(self._direct, self._plan):
-            if direct:
-                index = plan[0][0]
-                fields.append(raw[index] if index else 0)
-                continue
-            word = 0
-            for i, shift, mask, _ in plan:
-                if i:
-                    word |= (raw[i] & mask) << shift
-            fields.append(word)
-        body = bytearray(self._struct.pack(*fields))
-        body[0] = e2e_crc(body, self.spec.data_ids[raw[self._counter_index] & 0x0F])
-        return bytes(body)
-
-    def unpack(self, data: bytes | bytearray) -> list[int]:
-        """Raw values of all signals, in DBC order; ValueError if the length is wrong."""
-        if len(data) != self.spec.length:
-            raise ValueError(f"{self.spec.name}: payload is {len(data)} bytes, "
-                             f"expected {self.spec.length}")
-        fields = self._struct.unpack(data)
-        raw = [0] * len(self.spec.signals)
-        for direct, plan, word in zip(self._direct, self._plan, fields):
-            if direct:
-                raw[plan[0][0]] = word
-                continue
-            for i, shift, mask, sign_bit in plan:
-                value = (word >> shift) & mask
-                raw[i] = value - (sign_bit << 1) if value & sign_bit else value
-        return raw
+    def to_raw(self, index: int, value: Physical) -> int:
+        """Strict raw value of signal ``index`` (fast path of :func:`raw_from_physical`)."""
+        lo, hi, scale, offset, unscaled = self._bounds[index]
+        try:
+            if lo <= value <= hi:
+                return round(value) if unscaled else round((value - offset) / scale)
+        except TypeError:
+            pass
+        return raw_from_physical(self.spec, self.spec.signals[index], value)
 
     def encode(self, values: Mapping[str, Physical]) -> bytes:
         """Strict encode from physical values of every signal except ``CRC``."""
@@ -111,9 +145,7 @@ class FrameCodec:
             extra = sorted(set(values) - set(names))
             raise ValueError(f"{self.spec.name}: signals must be exactly {names}; "
                              f"missing {missing}, unknown {extra}")
-        raw = [0] + [raw_from_physical(self.spec, s, values[s.name])
-                     for s in self.spec.signals[1:]]
-        return self.pack(raw)
+        return self.pack([0] + [self.to_raw(i, values[n]) for i, n in enumerate(names, 1)])
 
     def decode(self, data: bytes | bytearray) -> dict[str, Physical]:
         """Physical values of all signals (including ``CRC``); no E2E check."""
@@ -127,6 +159,6 @@ CODECS: Mapping[str, FrameCodec] = MappingProxyType(
 
 def raw_counter(frame: FrameSpec, counter: int) -> int:
     """Check an alive counter (int 0..15); ValueError names the frame and the value."""
-    if isinstance(counter, bool) or not isinstance(counter, int) or not 0 <= counter <= 15:
+    if counter.__class__ is not int or not 0 <= counter <= 15:
         raise ValueError(f"{frame.name}.Counter = {counter!r}: must be an int in 0..15")
     return counter

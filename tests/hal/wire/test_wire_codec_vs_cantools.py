@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import pytest
 from cantools.autosar import apply_profile2_crc
 from cantools.database.can import Database
 from hypothesis import given
 from hypothesis import strategies as st
-from wire_strategies import counters, payloads, physical_values
 
 from hal.wire import (
     decode_joint_state,
@@ -22,6 +22,7 @@ from hal.wire.codec import CODECS
 from hal.wire.layout import FRAMES
 
 NAMES = sorted(FRAMES)
+counters = st.integers(0, 15)
 
 
 def cantools_encode(dbc: Database, name: str, values: dict[str, float]) -> bytes:
@@ -35,24 +36,27 @@ def cantools_encode(dbc: Database, name: str, values: dict[str, float]) -> bytes
 
 @pytest.mark.parametrize("name", NAMES)
 @given(data=st.data())
-def test_encode_equals_cantools(dbc: Database, name: str, data: st.DataObject) -> None:
-    values = data.draw(physical_values(FRAMES[name]))
+def test_encode_equals_cantools(dbc: Database, strategies: SimpleNamespace, name: str,
+                                data: st.DataObject) -> None:
+    values = data.draw(strategies.physical_values(FRAMES[name]))
     assert CODECS[name].encode(values) == cantools_encode(dbc, name, values)
 
 
 @pytest.mark.parametrize("name", NAMES)
 @given(data=st.data())
-def test_decode_equals_cantools(dbc: Database, name: str, data: st.DataObject) -> None:
-    payload = data.draw(payloads(FRAMES[name]))
+def test_decode_equals_cantools(dbc: Database, strategies: SimpleNamespace, name: str,
+                                data: st.DataObject) -> None:
+    payload = data.draw(strategies.payloads(FRAMES[name]))
     theirs = dbc.get_message_by_name(name).decode(payload, decode_choices=False)
     assert CODECS[name].decode(payload) == theirs
 
 
 @pytest.mark.parametrize("name", NAMES)
 @given(data=st.data())
-def test_cantools_bytes_round_trip_through_our_decoder(dbc: Database, name: str,
+def test_cantools_bytes_round_trip_through_our_decoder(dbc: Database,
+                                                       strategies: SimpleNamespace, name: str,
                                                        data: st.DataObject) -> None:
-    values = data.draw(physical_values(FRAMES[name]))
+    values = data.draw(strategies.physical_values(FRAMES[name]))
     decoded = CODECS[name].decode(cantools_encode(dbc, name, values))
     for key, value in values.items():
         assert decoded[key] == pytest.approx(value, abs=1e-9)

@@ -1,0 +1,95 @@
+"""Wire codec cost per frame (struct codecs vs cantools, same run) and the computed bus load.
+
+``python -m bench.run wire``. Each codec figure is the best of several timeit repeats, in
+microseconds per frame, including the E2E CRC on both sides (cantools: ``Message.encode``
+strict + ``cantools.autosar.apply_profile2_crc``; decode: ``Message.decode`` +
+``check_profile2_crc``). Ratios compare figures from this one run.
+"""
+
+from __future__ import annotations
+
+import timeit
+from collections.abc import Callable
+from typing import Any
+
+from cantools.autosar import apply_profile2_crc, check_profile2_crc
+
+from hal.wire import (
+    E2EReceiver,
+    HeadReading,
+    decode_joint_state,
+    decode_reading_heads,
+    decode_torque_command,
+    encode_joint_state,
+    encode_reading_heads,
+    encode_torque_command,
+)
+from hal.wire.busload import AGV_BUS, ARM_BUS, bus_load
+from hal.wire.codec import CODECS
+from hal.wire.generate import load_dbc
+from hal.wire.layout import FRAMES
+
+NUMBER = 5000
+REPEAT = 5
+
+
+def _us(fn: Callable[[], object]) -> float:
+    return min(timeit.repeat(fn, number=NUMBER, repeat=REPEAT)) / NUMBER * 1e6
+
+
+def _cantools_pair(name: str, values: dict[str, Any]) -> tuple[Callable[[], object],
+                                                               Callable[[], object], bytes]:
+    msg = load_dbc().get_message_by_name(name)
+    data_id = FRAMES[name].data_ids[int(values["Counter"])]
+
+    def encode() -> object:
+        return apply_profile2_crc(msg.encode({"CRC": 0, **values}, strict=True), data_id)
+
+    payload = bytes(encode())  # type: ignore[arg-type]
+
+    def decode() -> object:
+        check_profile2_crc(payload, data_id)
+        return msg.decode(payload, decode_choices=False)
+
+    return encode, decode, payload
+
+
+def run() -> dict[str, Any]:
+    torques = (123.4, -56.7, 8.9)
+    heads = [HeadReading(True, False, True, False, 17)] * 4
+    cases: dict[str, tuple[Callable[[], object], Callable[[], object], dict[str, Any]]] = {}
+    cmd_values = {"Counter": 3, "Torque1": 123.4, "Torque2": -56.7, "Torque3": 8.9}
+    state = encode_joint_state(1, 0.7, -0.2, 3, torque_enabled=True)
+    state_values = {k: v for k, v in CODECS["JOINT1_STATE"].decode(state).items() if k != "CRC"}
+    head_bytes = encode_reading_heads(heads, 3)
+    head_values = {k: v for k, v in CODECS["READING_HEADS"].decode(head_bytes).items()
+                   if k != "CRC"}
+    cmd = encode_torque_command(torques, 3)
+    cases["TORQUE_CMD"] = (lambda: encode_torque_command(torques, 3),
+                           lambda: decode_torque_command(cmd), cmd_values)
+    cases["JOINT1_STATE"] = (lambda: encode_joint_state(1, 0.7, -0.2, 3, torque_enabled=True),
+                             lambda: decode_joint_state(state, 1), state_values)
+    cases["READING_HEADS"] = (lambda: encode_reading_heads(heads, 3),
+                              lambda: decode_reading_heads(head_bytes), head_values)
+    out: dict[str, Any] = {}
+    for name, (ours_enc, ours_dec, values) in cases.items():
+        ct_enc, ct_dec, ct_payload = _cantools_pair(name, values)
+        ours_payload = bytes(ours_enc())  # type: ignore[arg-type]
+        assert ours_payload == ct_payload, f"{name}: struct and cantools bytes differ"
+        rx = E2EReceiver.for_frame(name, max_delta_counter=1)
+        row = {
+            "struct_encode_us": _us(ours_enc),
+            "cantools_encode_us": _us(ct_enc),
+            "struct_decode_us": _us(ours_dec),
+            "cantools_decode_us": _us(ct_dec),
+            "e2e_check_us": _us(lambda: rx.check(ours_payload)),
+        }
+        row["encode_speedup"] = row["cantools_encode_us"] / row["struct_encode_us"]
+        row["decode_speedup"] = row["cantools_decode_us"] / row["struct_decode_us"]
+        out[name] = row
+    for label, config in (("arm", ARM_BUS), ("agv", AGV_BUS)):
+        load = bus_load(config)
+        out[f"busload_{label}"] = {"average_percent": 100 * load.average_fraction,
+                                   "worst_1ms_slot_percent": 100 * load.worst_slot_fraction,
+                                   "budget_percent": 60.0}
+    return out
