@@ -18,6 +18,8 @@ SUBCOMMANDS: dict[str, str] = {
     "agv": "tools.agv",
     "casestudy": "tools.casestudy",
     "gains": "tools.gains",
+    "plot": "tools.plot",
+    "run": "tools.run",
 }
 
 EXIT_OK = 0

@@ -1,0 +1,58 @@
+"""The simulated arm: rigid-body dynamics under a held torque, with a brake.
+
+The torque written by the host is held until the next write (zero-order hold); the state
+is advanced lazily to the time asked for, with classical RK4 from ``control.dynamics`` in
+equal steps no longer than ``step_s``. While the brake is engaged (the drive is disabled)
+the arm is held still and time passes without motion.
+"""
+
+from __future__ import annotations
+
+import math
+
+from control.dynamics import hold_and_integrate
+from control.robot import RobotModel, Vector
+
+
+class ArmPlant:
+    """An n-joint arm started at rest at ``q_init`` at time ``t_s``, brake engaged."""
+
+    def __init__(self, model: RobotModel, q_init: Vector, step_s: float, t_s: float = 0.0,
+                 qd_init: Vector | None = None) -> None:
+        if not (math.isfinite(step_s) and step_s > 0.0):
+            raise ValueError(f"step_s = {step_s!r}: the integration step must be > 0 s")
+        if len(q_init) != model.n:
+            raise ValueError(f"q_init has {len(q_init)} entries: the model has {model.n} joints")
+        self.model = model
+        self.step_s = step_s
+        self.t_s = float(t_s)
+        self.q: Vector = tuple(float(x) for x in q_init)
+        self.qd: Vector = tuple(qd_init) if qd_init is not None else (0.0,) * model.n
+        self.torque_nm: Vector = (0.0,) * model.n
+        self.brake_engaged = True
+
+    def hold(self, torque_nm: Vector) -> None:
+        """Apply ``torque_nm`` from now until the next call."""
+        self.torque_nm = torque_nm
+
+    def release_brake(self) -> None:
+        self.brake_engaged = False
+
+    def engage_brake(self) -> None:
+        """Stop the arm where it is and hold it; the held torque is cleared."""
+        self.brake_engaged = True
+        self.qd = (0.0,) * self.model.n
+        self.torque_nm = (0.0,) * self.model.n
+
+    def advance_to(self, t_s: float) -> None:
+        """Integrate from the current time to ``t_s`` with the held torque."""
+        elapsed = t_s - self.t_s
+        if elapsed <= 0.0:
+            return
+        self.t_s = t_s
+        if self.brake_engaged:
+            return
+        # 1e-9 keeps an interval equal to n steps up to rounding at n steps, not n + 1.
+        n = max(1, math.ceil(elapsed / self.step_s - 1e-9))
+        self.q, self.qd = hold_and_integrate(self.model, self.q, self.qd, self.torque_nm,
+                                             elapsed, n)

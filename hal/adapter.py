@@ -1,0 +1,91 @@
+"""Record adapters: between the HAL's records and a controller's own input and output.
+
+The loop is generic over "a controller with ``initial_state(m)`` and
+``step(state, m, dt) -> (output, next_state)``" and an adapter that converts the HAL
+``Measurement`` into the controller's input, its output into a HAL ``Command``, and says
+what extra signals to log. ``ArmAdapter`` serves the joint-space regulators of
+``control/``; the AGV gets its own adapter (reading heads in, wheel speeds out).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Protocol
+
+import numpy as np
+
+from control.casestudy import SETTLING_THRESHOLDS_MM, settling_time_s
+from control.factory import payload_estimate_kg
+from control.types import JointMeasurement, TorqueCommand
+from hal.records import Command, Measurement
+
+
+class Adapter(Protocol):
+    #: names of the scalar signals ``extra_values`` returns, logged every cycle
+    extras: tuple[str, ...]
+
+    def to_controller(self, m: Measurement) -> Any: ...
+
+    def to_command(self, output: Any) -> Command: ...
+
+    def extra_values(self, controller: Any, state: Any) -> tuple[float, ...]: ...
+
+    def derive(self, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]: ...
+
+    def summary(self, arrays: dict[str, np.ndarray]) -> dict[str, Any]: ...
+
+
+class ArmAdapter:
+    """Joint measurements in, joint torques out; logs the payload estimate.
+
+    Derived at save time (off the control path): ``error_mm``, the end-effector distance to
+    the set point, and ``joint_error_rad`` = q - q0.
+    """
+
+    extras = ("payload_estimate_kg",)
+
+    def __init__(self, setpoint_rad: tuple[float, ...],
+                 link_lengths_m: tuple[float, float] = (0.5, 0.5)) -> None:
+        self.setpoint_rad = tuple(float(x) for x in setpoint_rad)
+        self.link_lengths_m = link_lengths_m
+
+    def to_controller(self, m: Measurement) -> JointMeasurement:
+        return JointMeasurement(m.stamp_s, m.position_rad, m.velocity_rad_s)
+
+    def to_command(self, output: TorqueCommand) -> Command:
+        return Command(output.torque_nm)
+
+    def extra_values(self, controller: Any, state: Any) -> tuple[float, ...]:
+        if state is None:
+            return (math.nan,)
+        p = payload_estimate_kg(controller, state)
+        return (math.nan if p is None else p,)
+
+    def derive(self, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        q = arrays["q_rad"]
+        l2, l3 = self.link_lengths_m
+
+        def fk(x: np.ndarray) -> np.ndarray:
+            reach = l2 * np.cos(x[..., 1]) + l3 * np.cos(x[..., 1] + x[..., 2])
+            return np.stack([np.cos(x[..., 0]) * reach, np.sin(x[..., 0]) * reach,
+                             l2 * np.sin(x[..., 1]) + l3 * np.sin(x[..., 1] + x[..., 2])],
+                            axis=-1)
+
+        q0 = np.asarray(self.setpoint_rad)
+        return {"error_mm": 1000.0 * np.linalg.norm(fk(q) - fk(q0), axis=-1),
+                "joint_error_rad": q - q0}
+
+    def summary(self, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+        if len(arrays["t_s"]) == 0:
+            return {}
+        d = self.derive(arrays)
+        t, err = arrays["t_s"], d["error_mm"]
+        good = ~np.isnan(err)
+        est = arrays["payload_estimate_kg"]
+        return {
+            "final_error_mm": float(err[good][-1]) if good.any() else None,
+            "settling_s": {k: (settling_time_s(t[good], err[good], v) if good.any() else None)
+                           for k, v in SETTLING_THRESHOLDS_MM.items()},
+            "peak_torque_nm": float(np.nanmax(np.abs(arrays["torque_nm"]))),
+            "final_payload_estimate_kg": None if np.isnan(est[-1]) else float(est[-1]),
+        }

@@ -1,0 +1,172 @@
+"""The HAL interface: a backend's lifecycle, ``read()`` and ``write()``.
+
+Lifecycle (after ros2_control's hardware components)::
+
+    UNCONFIGURED --configure()--> INACTIVE --activate()--> ACTIVE
+         ^                         |   ^                      |
+         |                         |   +----deactivate()------+
+         |                      close()
+     (any error in a call) --> FAULT --configure()--> INACTIVE
+    any state --close()--> FINALIZED (idempotent)
+
+- ``configure()`` opens the link; samples can be read, commands are refused.
+- ``activate()`` enables the output stage (drive torque on, brakes released).
+- ``deactivate()`` commands the safe output (zero torque), then disables the output stage.
+  From FAULT it still tries to make the output safe, and the backend stays in FAULT.
+- ``read()`` is allowed in INACTIVE and ACTIVE; ``write()`` only in ACTIVE.
+- Any exception raised by a backend hook moves the backend to FAULT and propagates
+  (a non-HAL exception is wrapped in ``HalFaultError``).
+
+Subclasses implement the ``_on_*`` hooks, ``_read`` and ``_write``; they never change
+``state`` themselves.
+"""
+
+from __future__ import annotations
+
+import enum
+import weakref
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from types import TracebackType
+
+from hal.errors import HalError, HalFaultError, HalStateError
+from hal.records import Command, Measurement, PlantShape
+
+
+class State(enum.Enum):
+    UNCONFIGURED = "unconfigured"
+    INACTIVE = "inactive"
+    ACTIVE = "active"
+    FAULT = "fault"
+    FINALIZED = "finalized"
+
+
+_OPEN: weakref.WeakSet[Backend] = weakref.WeakSet()
+
+
+def open_backends() -> list[Backend]:
+    """Backends configured and not yet closed (tests use this to catch leaks)."""
+    return [b for b in _OPEN if b.state is not State.FINALIZED]
+
+
+class Backend(ABC):
+    """Base class of every HAL backend; see the module docstring for the lifecycle."""
+
+    #: URL grammar of this backend, restated in every URL error.
+    GRAMMAR: str = ""
+
+    def __init__(self, shape: PlantShape, description: str) -> None:
+        self.shape = shape
+        self.description = description
+        self.state = State.UNCONFIGURED
+        self.fault_reason: str | None = None
+
+    # --- lifecycle -------------------------------------------------------------------
+    def configure(self) -> None:
+        self._require("configure", State.UNCONFIGURED, State.FAULT)
+        _OPEN.add(self)
+        self._guarded(self._on_configure)
+        self.fault_reason = None
+        self.state = State.INACTIVE
+
+    def activate(self) -> None:
+        self._require("activate", State.INACTIVE)
+        self._guarded(self._on_activate)
+        self.state = State.ACTIVE
+
+    def deactivate(self) -> None:
+        if self.state is State.FAULT:
+            try:
+                self._on_deactivate()
+            except Exception:  # noqa: BLE001 - best effort: the backend is already faulted
+                pass
+            return
+        self._require("deactivate", State.ACTIVE, State.INACTIVE)
+        if self.state is State.ACTIVE:
+            self._guarded(self._on_deactivate)
+            self.state = State.INACTIVE
+
+    def close(self) -> None:
+        """Release the link; safe to call in any state, and more than once."""
+        if self.state is State.FINALIZED:
+            return
+        try:
+            if self.state is State.ACTIVE:
+                self.deactivate()
+        finally:
+            try:
+                if self.state is not State.UNCONFIGURED:
+                    self._on_close()
+            finally:
+                self.state = State.FINALIZED
+
+    # --- I/O -------------------------------------------------------------------------
+    def read(self) -> Measurement:
+        """The newest sample (``fresh`` False if nothing new arrived since the last read)."""
+        if self.state is not State.ACTIVE and self.state is not State.INACTIVE:
+            self._require("read", State.INACTIVE, State.ACTIVE)
+        try:
+            return self._read()
+        except HalError as exc:
+            self._fault(exc)
+            raise
+        except Exception as exc:
+            self._fault(exc)
+            raise HalFaultError(f"{self.description}: {type(exc).__name__}: {exc}") from exc
+
+    def write(self, command: Command) -> None:
+        """Send one command; it is held by the plant until the next one (ZOH)."""
+        if self.state is not State.ACTIVE:
+            self._require("write", State.ACTIVE)
+        self.shape.check_command(command)
+        self._guarded(lambda: self._write(command))
+
+    def __enter__(self) -> Backend:
+        if self.state is State.UNCONFIGURED:
+            self.configure()
+        return self
+
+    def __exit__(self, et: type[BaseException] | None, ev: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+    # --- hooks -----------------------------------------------------------------------
+    @abstractmethod
+    def _on_configure(self) -> None: ...
+
+    def _on_activate(self) -> None:
+        """Enable the output stage; the default has nothing to do."""
+
+    @abstractmethod
+    def _on_deactivate(self) -> None:
+        """Make the output safe (zero torque) and disable the output stage."""
+
+    @abstractmethod
+    def _on_close(self) -> None: ...
+
+    @abstractmethod
+    def _read(self) -> Measurement: ...
+
+    @abstractmethod
+    def _write(self, command: Command) -> None: ...
+
+    # --- helpers ---------------------------------------------------------------------
+    def _require(self, call: str, *allowed: State) -> None:
+        if self.state not in allowed:
+            names = " or ".join(s.name for s in allowed)
+            raise HalStateError(f"{self.description}: {call}() is not allowed in state "
+                                f"{self.state.name} (needs {names})")
+
+    def _guarded(self, hook: Callable[[], None]) -> None:
+        try:
+            hook()
+        except HalError as exc:
+            self._fault(exc)
+            raise
+        except Exception as exc:
+            self._fault(exc)
+            raise HalFaultError(f"{self.description}: {type(exc).__name__}: {exc}") from exc
+
+    def _fault(self, exc: Exception) -> None:
+        self.state = State.FAULT
+        self.fault_reason = f"{type(exc).__name__}: {exc}"

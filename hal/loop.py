@@ -1,0 +1,255 @@
+"""The fixed-rate control loop: read -> update -> write against a HAL backend.
+
+Cycle k has the absolute deadline ``t0 + k h`` on the clock (no drift). Each cycle:
+
+1. wait for the deadline (stepped clock: jump; paced clock: sleep, then spin);
+2. **read** the backend; a stale sample (``fresh`` False) or a read timeout is a stale cycle;
+3. **update**: on a fresh sample, ``controller.step(state, m, dt)`` with ``dt`` the measured
+   period (wake-up to wake-up; the nominal period on the first cycle). On a stale cycle the
+   controller is not called: its state is kept (the adaptation is frozen) and the previous
+   command is held, as a drive holds its last set point. After ``max_stale_cycles``
+   consecutive stale cycles the loop writes zero and stops (outcome STALE);
+4. **write** the command; 5. record the row (index writes into preallocated buffers).
+
+Overruns: when a cycle ends after the next deadline, it is counted as an overrun; the
+newest deadline already past is run at once (late, and its lateness recorded) and the older
+ones are skipped and counted, never run in a burst to catch up. Lateness
+(wake-up minus deadline) and the duration of each phase are recorded for every cycle.
+
+On leaving the loop for any reason (completed, stale stop, stop request from a signal,
+exception) the loop writes the zero command if the backend is still ACTIVE and deactivates
+it. It does not close the backend: whoever opened it does. ``run()`` may be called again on
+the same (INACTIVE) backend: the controller state is re-seeded from the first fresh
+measurement with ``controller.initial_state``, so the adaptation restarts from its
+configured initial value and the first command comes from the measured state.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from hal.adapter import Adapter
+from hal.backend import Backend, State
+from hal.clock import Clock
+from hal.errors import HalError, HalTimeoutError
+from hal.records import Command
+from hal.recorder import Field, Recorder
+
+
+class Outcome(enum.Enum):
+    COMPLETED = "completed"
+    STALE = "stale"          # too many consecutive stale cycles
+    FAULT = "fault"          # an exception in the backend or the controller
+    SIGINT = "sigint"
+    SIGTERM = "sigterm"
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    """period_s: nominal period; duration_s: run length (None: until stopped);
+    max_stale_cycles: consecutive stale cycles before the stop; late_threshold_s: a cycle
+    woken later than this is counted late; progress_every_s: progress callback interval."""
+
+    period_s: float
+    duration_s: float | None
+    max_stale_cycles: int = 10
+    late_threshold_s: float = 200e-6
+    progress_every_s: float = 0.2
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.period_s) and 1e-5 <= self.period_s <= 1.0):
+            raise ValueError(f"period_s = {self.period_s!r}: must be in [1e-5, 1] s")
+        if self.duration_s is not None and not (math.isfinite(self.duration_s)
+                                                and self.duration_s > 0.0):
+            raise ValueError(f"duration_s = {self.duration_s!r}: must be > 0 s (or None to "
+                             "run until stopped)")
+        if self.max_stale_cycles < 1:
+            raise ValueError(f"max_stale_cycles = {self.max_stale_cycles!r}: must be >= 1")
+
+    @property
+    def last_cycle(self) -> int | None:
+        if self.duration_s is None:
+            return None
+        return int(round(self.duration_s / self.period_s))
+
+
+@dataclass
+class StopFlag:
+    """Set by a signal handler (or another thread); the loop checks it every cycle."""
+
+    outcome: Outcome | None = None
+    message: str = ""
+
+
+@dataclass
+class LoopResult:
+    outcome: Outcome
+    message: str
+    cycles: int = 0
+    skipped_deadlines: int = 0
+    overruns: int = 0
+    stale_cycles: int = 0
+    last_command: Command | None = None
+    zero_written: bool = False
+    error: BaseException | None = field(default=None, repr=False)
+
+
+def log_fields(adapter: Adapter, backend: Backend) -> dict[str, Field]:
+    """The per-cycle signals the loop records (see docs/architecture.md)."""
+    s = backend.shape
+    fields: dict[str, Field] = {
+        "cycle": ((), "i8"), "t_s": ((), "f8"), "deadline_s": ((), "f8"),
+        "lateness_s": ((), "f8"), "period_s": ((), "f8"), "fresh": ((), "?"),
+        "read_s": ((), "f8"), "update_s": ((), "f8"), "write_s": ((), "f8"),
+    }
+    if s.n_joints:
+        fields.update(q_rad=((s.n_joints,), "f8"), qd_rad_s=((s.n_joints,), "f8"),
+                      torque_nm=((s.n_joints,), "f8"))
+    if s.n_heads:
+        fields["head_signal"] = ((s.n_heads,), "f8")
+    if s.n_wheels:
+        fields["wheel_velocity_rad_s"] = ((s.n_wheels,), "f8")
+    for name in adapter.extras:
+        fields[name] = ((), "f8")
+    return fields
+
+
+class ControlLoop:
+    """Run ``controller`` against ``backend`` at a fixed rate (see the module docstring)."""
+
+    def __init__(self, backend: Backend, controller: Any, adapter: Adapter, clock: Clock,
+                 settings: LoopSettings, recorder: Recorder | None = None,
+                 stop: StopFlag | None = None,
+                 progress: Callable[[float], None] | None = None) -> None:
+        self.backend = backend
+        self.controller = controller
+        self.adapter = adapter
+        self.clock = clock
+        self.settings = settings
+        self.recorder = recorder or Recorder(log_fields(adapter, backend))
+        self.stop = stop or StopFlag()
+        self.progress = progress
+        self.t0_s = 0.0
+
+    def run(self) -> LoopResult:
+        """Activate, loop until done or stopped, write zero and deactivate."""
+        result = LoopResult(Outcome.FAULT, "")
+        try:
+            self.backend.activate()
+            self._cycles(result)
+        except KeyboardInterrupt:
+            result.outcome, result.message = Outcome.SIGINT, "interrupted (KeyboardInterrupt)"
+        except Exception as exc:  # noqa: BLE001 - any fault ends the run the same safe way
+            result.outcome, result.error = Outcome.FAULT, exc
+            result.message = f"fault: {type(exc).__name__}: {exc}"
+        finally:
+            self._shutdown(result)
+        return result
+
+    def _shutdown(self, result: LoopResult) -> None:
+        b = self.backend
+        if b.state is State.ACTIVE:
+            zero = b.shape.zero_command()
+            try:
+                b.write(zero)
+                result.last_command, result.zero_written = zero, True
+            except HalError:
+                pass
+        try:
+            b.deactivate()
+        except HalError:
+            pass
+
+    def _cycles(self, r: LoopResult) -> None:
+        b, clock, ctrl, ad = self.backend, self.clock, self.controller, self.adapter
+        s, rec, stop = self.settings, self.recorder, self.stop
+        h, last, max_stale = s.period_s, s.last_cycle, s.max_stale_cycles
+        perf = time.perf_counter
+        n_j = b.shape.n_joints
+        nan_j = (math.nan,) * n_j
+        command = b.shape.zero_command()
+        state: Any = None
+        stale_run = 0
+        every = max(1, int(round(s.progress_every_s / h)) if clock.paced
+                    else (last or 10_000) // 100 or 1)
+        t0 = self.t0_s = clock.now()
+        prev_wake = math.nan
+        k = 0
+        while True:
+            if stop.outcome is not None:
+                r.outcome, r.message = stop.outcome, stop.message
+                return
+            deadline = t0 + k * h
+            clock.sleep_until(deadline)
+            wake = clock.now()
+            p0 = perf()
+            try:
+                m = b.read()
+            except HalTimeoutError:
+                m = None
+            p1 = perf()
+            dt = h if prev_wake != prev_wake else wake - prev_wake
+            prev_wake = wake
+            if m is not None and m.fresh:
+                stale_run = 0
+                x = ad.to_controller(m)
+                if state is None:
+                    state = ctrl.initial_state(x)
+                extras = ad.extra_values(ctrl, state)
+                out, state = ctrl.step(state, x, dt)
+                command = ad.to_command(out)
+            else:
+                stale_run += 1
+                r.stale_cycles += 1
+                extras = ad.extra_values(ctrl, state)
+                if stale_run >= max_stale:
+                    r.outcome = Outcome.STALE
+                    r.message = (f"stopped: {stale_run} consecutive stale measurements "
+                                 f"(max_stale_cycles = {max_stale}) at t = {wake - t0:.3f} s")
+                    return
+            p2 = perf()
+            b.write(command)
+            r.last_command = command
+            p3 = perf()
+            i, c = rec.row, rec.cur
+            c["cycle"][i] = k
+            c["t_s"][i] = (m.stamp_s - t0) if m is not None else math.nan
+            c["deadline_s"][i] = deadline - t0
+            c["lateness_s"][i] = wake - deadline
+            c["period_s"][i] = dt
+            c["fresh"][i] = m is not None and m.fresh
+            c["read_s"][i] = p1 - p0
+            c["update_s"][i] = p2 - p1
+            c["write_s"][i] = p3 - p2
+            if n_j:
+                c["q_rad"][i] = m.position_rad if m is not None else nan_j
+                c["qd_rad_s"][i] = m.velocity_rad_s if m is not None else nan_j
+                c["torque_nm"][i] = command.torque_nm
+            if m is not None and m.head_signal:
+                c["head_signal"][i] = m.head_signal
+            if command.wheel_velocity_rad_s:
+                c["wheel_velocity_rad_s"][i] = command.wheel_velocity_rad_s
+            for name, v in zip(ad.extras, extras):
+                c[name][i] = v
+            rec.commit()
+            r.cycles += 1
+            if last is not None and k >= last:
+                r.outcome, r.message = Outcome.COMPLETED, f"completed {r.cycles} cycles"
+                return
+            if self.progress is not None and k % every == 0:
+                self.progress(k / last if last else math.nan)
+            k += 1
+            now = clock.now()
+            if now > t0 + k * h:
+                r.overruns += 1
+                k_next = int((now - t0) / h)  # the newest past deadline runs now, late
+                r.skipped_deadlines += k_next - k
+                k = k_next
+                if last is not None and k > last:
+                    r.outcome, r.message = Outcome.COMPLETED, f"completed {r.cycles} cycles"
+                    return

@@ -1,0 +1,46 @@
+"""The end-of-run summary table of ``rtloop run``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from hal.session import SessionResult
+
+
+def _fmt(v: Any, unit: str = "") -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.4g}{unit}"
+    return f"{v}{unit}"
+
+
+def summary_rows(r: SessionResult) -> list[tuple[str, str]]:
+    t, s = r.timing, r.summary
+    rows = [("outcome", f"{r.loop.outcome.value}: {r.loop.message}"),
+            ("cycles", f"{t['cycles']} (stale {t['stale_cycles']})")]
+    if "final_error_mm" in s:
+        rows.append(("final error", _fmt(s["final_error_mm"], " mm")))
+        for k, v in s["settling_s"].items():
+            rows.append((f"settling < {k}", _fmt(v, " s")))
+        rows.append(("peak torque", _fmt(s["peak_torque_nm"], " N m")))
+        rows.append(("payload estimate", _fmt(s["final_payload_estimate_kg"], " kg")))
+    lat = t["lateness_us"]
+    rows.append(("lateness p50/p99/p99.9/max",
+                 " / ".join(_fmt(lat[k]) for k in ("p50", "p99", "p99.9", "max")) + " us"))
+    for phase in ("read", "update", "write"):
+        p = t[f"{phase}_us"]
+        rows.append((f"{phase} mean/p99/max",
+                     " / ".join(_fmt(p[k]) for k in ("mean", "p99", "max")) + " us"))
+    rows.append(("late (> threshold)", f"{t['late_cycles']} (> {t['late_threshold_us']:g} us)"))
+    rows.append(("overruns / skipped", f"{t['overruns']} / {t['skipped_deadlines']}"))
+    rows.append(("miss rate", f"{t['miss_rate'] * 100:.3f} %"))
+    rows.append(("last command", "zero torque" if r.loop.zero_written else
+                 _fmt(r.loop.last_command)))
+    return rows
+
+
+def format_summary(r: SessionResult) -> str:
+    rows = summary_rows(r)
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)

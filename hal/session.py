@@ -1,0 +1,119 @@
+"""One run end to end: open the backend, run the loop, shut down safely, keep the log.
+
+Order: parse the URL (errors raise ``HalConfigError`` before any I/O) -> create the log ->
+install SIGINT/SIGTERM handlers -> ``configure()`` -> real-time set-up (paced only) ->
+``ControlLoop.run()`` -> undo the real-time set-up -> ``close()`` -> final log write ->
+restore the signal handlers. Everything from ``configure()`` on reports through
+``LoopResult.outcome``; the shutdown steps run whatever happened.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hal.adapter import Adapter
+from hal.clock import Clock, PacedClock, SteppedClock
+from hal.log import LogWriter, export_csv
+from hal.loop import ControlLoop, LoopResult, LoopSettings, Outcome, StopFlag, log_fields
+from hal.realtime import NONE, RealtimeOptions, RealtimeSession, RtItem
+from hal.recorder import Recorder
+from hal.timing import timing_stats
+from hal.url import open_backend
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    url: str
+    loop: LoopSettings
+    stepped: bool = True
+    log_path: Path | None = None
+    csv_path: Path | None = None
+    realtime: RealtimeOptions = field(default_factory=RealtimeOptions)
+    spin_s: float = 300e-6
+    flush_every_s: float = 1.0
+    meta: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class SessionResult:
+    loop: LoopResult
+    timing: dict[str, Any]
+    summary: dict[str, Any]
+    realtime: list[RtItem]
+    rows: int
+
+
+@contextmanager
+def stop_on_signals(stop: StopFlag) -> Iterator[bool]:
+    """Turn SIGINT/SIGTERM into a stop request; yields False off the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        yield False
+        return
+    outcomes = {signal.SIGINT: Outcome.SIGINT, signal.SIGTERM: Outcome.SIGTERM}
+
+    def handler(signum: int, frame: object) -> None:
+        stop.outcome = outcomes[signal.Signals(signum)]
+        stop.message = f"stopped by {signal.Signals(signum).name}"
+
+    old = {s: signal.signal(s, handler) for s in outcomes}
+    try:
+        yield True
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def run_session(spec: RunSpec, controller: Any, adapter: Adapter, config: Any = None,
+                progress: Callable[[float], None] | None = None,
+                on_start: Callable[[list[RtItem]], None] | None = None) -> SessionResult:
+    """Run ``controller`` over ``spec.url``; see the module docstring for the sequence."""
+    clock: Clock = SteppedClock() if spec.stepped else PacedClock(spec.spin_s)
+    backend = open_backend(spec.url, clock, config)
+    recorder = Recorder(log_fields(adapter, backend))
+    meta = dict(spec.meta, url=spec.url, stepped=spec.stepped, loop=asdict(spec.loop),
+                backend=backend.description)
+    writer = (LogWriter(spec.log_path, recorder, meta, adapter.derive, spec.flush_every_s)
+              if spec.log_path is not None else None)
+    stop = StopFlag()
+    items: list[RtItem] = []
+    result = LoopResult(Outcome.FAULT, "not started")
+    try:
+        with stop_on_signals(stop):
+            if writer is not None:
+                writer.start()
+            try:
+                backend.configure()
+            except Exception as exc:  # noqa: BLE001 - reported as the run's outcome
+                result = LoopResult(Outcome.FAULT, f"configure failed: {exc}", error=exc)
+            else:
+                with RealtimeSession(NONE if spec.stepped else spec.realtime) as rt:
+                    items = rt.items
+                    if on_start is not None:
+                        on_start(items)
+                    loop = ControlLoop(backend, controller, adapter, clock, spec.loop,
+                                       recorder, stop, progress)
+                    result = loop.run()
+            finally:
+                backend.close()
+    finally:
+        arrays = recorder.arrays()
+        timing = timing_stats(arrays, result.overruns, result.skipped_deadlines,
+                              spec.loop.late_threshold_s)
+        summary = adapter.summary(arrays)
+        if writer is not None:
+            writer.close({
+                "outcome": result.outcome.value, "message": result.message,
+                "timing": timing, "summary": summary,
+                "realtime": [asdict(i) for i in items],
+                "last_command": asdict(result.last_command) if result.last_command else None,
+                "zero_written": result.zero_written,
+            })
+        if spec.csv_path is not None:
+            export_csv(arrays | adapter.derive(arrays), spec.csv_path)
+    return SessionResult(result, timing, summary, items, len(arrays["cycle"]))

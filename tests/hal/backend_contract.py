@@ -1,0 +1,112 @@
+"""The contract every HAL backend honours, as a test class to subclass per backend.
+
+A backend's test module subclasses ``BackendContract`` and sets ``url`` (and overrides
+``make_clock`` or ``make_backend`` if it needs a peer or real time); pytest then runs every
+test below against it. ``advance()`` lets time pass between reads.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import pytest
+
+from hal.backend import Backend, State
+from hal.clock import Clock, SteppedClock
+from hal.errors import HalConfigError, HalError, HalStateError
+from hal.records import Command, Measurement
+from hal.url import open_backend
+
+
+class BackendContract:
+    url: str = ""
+    period_s: float = 1e-3
+
+    def make_clock(self) -> Clock:
+        return SteppedClock()
+
+    def make_backend(self, clock: Clock) -> Backend:
+        return open_backend(self.url, clock)
+
+    def advance(self) -> None:
+        self.clock.sleep_until(self.clock.now() + self.period_s)
+
+    @pytest.fixture
+    def backend(self) -> Iterator[Backend]:
+        self.clock = self.make_clock()
+        b = self.make_backend(self.clock)
+        try:
+            yield b
+        finally:
+            b.close()
+
+    @pytest.fixture
+    def active(self, backend: Backend) -> Backend:
+        backend.configure()
+        backend.activate()
+        return backend
+
+    def test_starts_unconfigured_and_refuses_io(self, backend: Backend) -> None:
+        assert backend.state is State.UNCONFIGURED
+        with pytest.raises(HalStateError, match="read"):
+            backend.read()
+        with pytest.raises(RuntimeError, match="write"):
+            backend.write(backend.shape.zero_command())
+        with pytest.raises(HalStateError, match="activate"):
+            backend.activate()
+
+    def test_inactive_reads_but_refuses_commands(self, backend: Backend) -> None:
+        backend.configure()
+        assert backend.state is State.INACTIVE
+        m = backend.read()
+        assert isinstance(m, Measurement)
+        assert len(m.position_rad) == backend.shape.n_joints
+        assert len(m.head_signal) == backend.shape.n_heads
+        assert all(math.isfinite(x) for x in m.position_rad + m.velocity_rad_s)
+        with pytest.raises(HalStateError, match="INACTIVE"):
+            backend.write(backend.shape.zero_command())
+        with pytest.raises(HalStateError):
+            backend.configure()
+
+    def test_active_accepts_commands_and_stamps_advance(self, active: Backend) -> None:
+        stamps = []
+        for _ in range(5):
+            m = active.read()
+            stamps.append(m.stamp_s)
+            active.write(active.shape.zero_command())
+            self.advance()
+        assert stamps == sorted(stamps) and stamps[-1] > stamps[0]
+        assert active.state is State.ACTIVE
+
+    def test_a_command_of_the_wrong_shape_is_refused_without_fault(self, active: Backend) -> None:
+        n = active.shape.n_joints
+        with pytest.raises(HalConfigError, match="torque_nm"):
+            active.write(Command((0.0,) * (n + 1), (0.0,) * active.shape.n_wheels))
+        assert active.state is State.ACTIVE
+
+    def test_deactivate_then_reactivate(self, active: Backend) -> None:
+        active.deactivate()
+        assert active.state is State.INACTIVE
+        with pytest.raises(HalStateError):
+            active.write(active.shape.zero_command())
+        active.read()
+        active.activate()
+        active.write(active.shape.zero_command())
+        assert active.state is State.ACTIVE
+
+    def test_close_is_idempotent_from_every_state(self, backend: Backend) -> None:
+        backend.configure()
+        backend.activate()
+        backend.close()
+        backend.close()
+        assert backend.state is State.FINALIZED
+        with pytest.raises(HalError):
+            backend.read()
+
+    def test_context_manager_closes_on_error(self, backend: Backend) -> None:
+        with pytest.raises(ZeroDivisionError):
+            with backend:
+                backend.activate()
+                1 / 0
+        assert backend.state is State.FINALIZED

@@ -1,0 +1,135 @@
+"""Run a controller against a HAL backend in the fixed-rate loop.
+
+The loop reads the backend, steps the controller and writes the command every period
+(absolute deadlines); --stepped runs on simulated time as fast as possible, --paced in
+real time with the real-time options (SCHED_FIFO, affinity, mlockall, GC freeze, spin
+tail), each reported at start. The time series goes to --log (NumPy .npz; see
+docs/architecture.md) and a summary table ends the run.
+
+exit codes: 0 completed, 1 fault or stale-measurement stop, 2 usage/URL/config error,
+130 SIGINT, 143 SIGTERM.
+
+examples:
+  rtloop run --hal "sim://tomei3?payload_kg=0&initial_error_mm=412" --controller apd \\
+      --duration 5 --log out/run.npz          # scenario fig4, same result as casestudy
+  rtloop run --hal "sim://tomei3?counts_per_rev=65536&noise_rad_s=0.01&seed=3" \\
+      --controller pid_g --paced --duration 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import traceback
+from pathlib import Path
+
+from control.config import load_config
+from control.factory import REGULATORS, make_regulator
+from hal.adapter import ArmAdapter
+from hal.loop import LoopSettings, Outcome
+from hal.realtime import RealtimeOptions, RtItem
+from hal.report import format_summary
+from hal.session import RunSpec, run_session
+from hal.url import parse_url
+from tools.progress import Progress
+
+HELP = "run a controller against a HAL backend (sim://, socketcan://, ...) in the loop"
+
+EXIT_CODES = {Outcome.COMPLETED: 0, Outcome.STALE: 1, Outcome.FAULT: 1,
+              Outcome.SIGINT: 130, Outcome.SIGTERM: 143}
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--hal", required=True, metavar="URL",
+                   help="backend URL, e.g. sim://tomei3?payload_kg=0&seed=1")
+    p.add_argument("--controller", required=True, metavar="NAME",
+                   help=f"regulator: {', '.join(sorted(REGULATORS))}, or a fixed-point one "
+                        "(pd_fixed, apd_fixed, ...)")
+    p.add_argument("--config", help="TOML configuration (default: the paper's arm)")
+    p.add_argument("--setpoint", metavar="RAD,RAD,RAD", help="set point q0 (default: config)")
+    p.add_argument("--duration", type=float, default=5.0, metavar="S",
+                   help="run length in s, 0 = until Ctrl-C (default 5)")
+    p.add_argument("--period", type=float, metavar="S",
+                   help="loop period (default: [simulation] period_s of the config)")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--stepped", dest="stepped", action="store_true", default=None,
+                      help="simulated time, as fast as possible (default for sim://)")
+    mode.add_argument("--paced", dest="stepped", action="store_false",
+                      help="real time (default for every other backend)")
+    p.add_argument("--log", type=Path, metavar="FILE", help="write the time series (.npz)")
+    p.add_argument("--csv", type=Path, metavar="FILE", help="also export it as CSV")
+    p.add_argument("--max-stale", type=int, default=10, metavar="N",
+                   help="stop after N consecutive stale measurements (default 10)")
+    p.add_argument("--late-us", type=float, default=200.0, metavar="US",
+                   help="a cycle woken later than this is counted late (default 200)")
+    p.add_argument("--spin-us", type=float, default=300.0, metavar="US",
+                   help="busy-wait tail before each deadline, paced only (default 300)")
+    p.add_argument("--priority", type=int, default=50, metavar="N",
+                   help="SCHED_FIFO priority, 0 = normal scheduler (default 50)")
+    p.add_argument("--cpu", type=int, metavar="N", help="pin the loop to CPU N")
+    p.add_argument("--no-mlock", action="store_true", help="do not mlockall")
+    p.add_argument("--no-gc-freeze", action="store_true", help="leave the GC running")
+    p.add_argument("--flush-s", type=float, default=1.0, metavar="S",
+                   help="rewrite the log every S seconds, 0 = at the end only (default 1)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _setpoint(text: str | None) -> tuple[float, ...] | None:
+    if text is None:
+        return None
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3:
+        raise ValueError(f"--setpoint {text!r}: expected three comma-separated angles in rad")
+    return values
+
+
+def run(args: argparse.Namespace) -> int:
+    config = load_config(args.config)
+    q0 = _setpoint(args.setpoint)
+    if q0 is not None:
+        config = dataclasses.replace(
+            config, controller=dataclasses.replace(config.controller, setpoint_rad=q0))
+    _, settings = parse_url(args.hal)  # URL errors before anything else
+    stepped = args.stepped if args.stepped is not None else args.hal.startswith("sim:")
+    true_payload = getattr(settings, "payload_kg", None)
+    controller = make_regulator(args.controller, config,
+                                true_payload_kg=config.robot.payload_kg if true_payload is None
+                                else true_payload)
+    loop = LoopSettings(args.period or config.simulation.period_s,
+                        args.duration if args.duration > 0 else None,
+                        args.max_stale, args.late_us * 1e-6)
+    rt = RealtimeOptions(fifo_priority=args.priority or None, cpu=args.cpu,
+                         lock_memory=not args.no_mlock, freeze_gc=not args.no_gc_freeze)
+    spec = RunSpec(args.hal, loop, stepped, args.log, args.csv, rt, args.spin_us * 1e-6,
+                   args.flush_s, meta={"controller": args.controller,
+                                       "config": config.source,
+                                       "setpoint_rad": list(config.controller.setpoint_rad)})
+    bar = None if args.quiet else Progress(f"run {args.controller}")
+
+    def on_start(items: list[RtItem]) -> None:
+        for item in items:
+            print(f"real-time {item}", file=sys.stderr)
+
+    adapter = ArmAdapter(config.controller.setpoint_rad, config.robot.params.link_lengths_m)
+    result = run_session(spec, controller, adapter, config, progress=bar, on_start=on_start)
+    if bar is not None:
+        bar.done(result.loop.outcome.value)
+    print(format_summary(result))
+    if args.log is not None:
+        print(f"written {args.log}")
+    if result.loop.error is not None:
+        if args.verbose:
+            traceback.print_exception(result.loop.error)
+        print(f"rtloop run: {result.loop.message}", file=sys.stderr)
+    elif result.loop.outcome is Outcome.STALE:
+        print(f"rtloop run: {result.loop.message}", file=sys.stderr)
+    return EXIT_CODES[result.loop.outcome]
+
+
+if __name__ == "__main__":
+    from tools.cli import main
+    sys.exit(main(["run", *sys.argv[1:]]))
