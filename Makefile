@@ -17,6 +17,11 @@ demo: $(BIN)/.installed
 test: $(BIN)/.installed
 	$(BIN)/python -m pytest
 
+# Real SocketCAN tests in a QEMU guest (the host kernel has no CAN); see docs/vcan.md.
+test-vcan: $(BIN)/.installed
+	bash tests/vcan/setup_host.sh
+	bash tests/vcan/run_in_vm.sh
+
 bench: $(BIN)/.installed
 	$(BIN)/python -m bench.run --out out/bench.json $(BENCH)
 
