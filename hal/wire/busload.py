@@ -147,8 +147,9 @@ def format_load(config: BusConfig) -> str:
     """Human-readable table of one bus's load."""
     load = bus_load(config)
     lines = [f"{load.bus} bus at {config.bitrate_bps / 1e6:g} Mbit/s: average "
-             f"{load.average_fraction:.1%}, worst {config.slot_ms} ms slot {load.worst_slot_fraction:.1%} (at t = {load.worst_slot_ms} ms"
-             f" of a {load.hyperperiod_ms} ms hyperperiod)"]
+             f"{load.average_fraction:.1%}, worst {config.slot_ms} ms slot "
+             f"{load.worst_slot_fraction:.1%} (at t = {load.worst_slot_ms} ms of a "
+             f"{load.hyperperiod_ms} ms hyperperiod)"]
     for p in load.per_frame:
         lines.append(f"  {p.name:<16} {p.bits:4d} bit  {p.rate_hz:7.1f} Hz  {p.fraction:6.2%}")
     return "\n".join(lines)

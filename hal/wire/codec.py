@@ -73,6 +73,7 @@ def pack_source(spec: FrameSpec) -> str:
         exprs.append(" | ".join(parts) or "0")
     counter = spec.index("Counter")
     return (f"def pack(raw):\n"
+            f'    """{spec.name} bytes from raw values (CRC slot ignored), E2E CRC set."""\n'
             f"    body = bytearray(_struct_pack({', '.join(exprs)}))\n"
             f"    body[0] = _crc(body, _ids[raw[{counter}] & 15])\n"
             f"    return bytes(body)\n")
@@ -91,6 +92,7 @@ def unpack_source(spec: FrameSpec) -> str:
             exprs[i] = f"(({value} ^ {sign:#x}) - {sign:#x})" if sig.signed else value
     names = "".join(f"f{k}, " for k in range(len(spec.struct_format) - 1))
     return (f"def unpack(data):\n"
+            f'    """Raw values of all {spec.name} signals, DBC order; ValueError on length."""\n'
             f"    if len(data) != {spec.length}:\n"
             f"        _bad_length(data)\n"
             f"    {names}= _struct_unpack(data)\n"
@@ -116,9 +118,7 @@ class FrameCodec:
         for source in (pack_source(spec), unpack_source(spec)):
             exec(compile(source, f"<hal.wire codec {spec.name}>", "exec"), namespace)
         self.pack: Callable[[Sequence[int]], bytes] = namespace["pack"]
-        self.pack.__doc__ = "Frame bytes from raw values (CRC slot ignored), E2E CRC set."
         self.unpack: Callable[[bytes | bytearray], list[int]] = namespace["unpack"]
-        self.unpack.__doc__ = "Raw values of all signals in DBC order; ValueError on length."
         self._bounds = [(s.minimum - abs(s.scale) * 1e-6, s.maximum + abs(s.scale) * 1e-6,
                          s.scale, s.offset, s.scale == 1 and s.offset == 0)
                         for s in spec.signals]

@@ -160,7 +160,8 @@ def render(db: Database) -> str:
     out.append(f"BITRATE_BPS = {int(db.dbc.attributes['Baudrate'].value)}\n")
     out.append("# signal rows: (name, field, shift, bits, signed, scale, offset, min, max, unit,"
                " value table)\n")
-    out.append("FRAMES: list[dict[str, Any]] = " + pprint.pformat(rows, width=99, sort_dicts=False) + "\n")
+    table = pprint.pformat(rows, width=99, sort_dicts=False)
+    out.append(f"FRAMES: list[dict[str, Any]] = {table}\n")
     return "".join(out)
 
 

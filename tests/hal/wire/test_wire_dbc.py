@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.resources
+from pathlib import Path
 
 import cantools
 from cantools.database.can import Database
@@ -45,7 +46,7 @@ def test_dbc_loads_strict_and_has_the_documented_messages(dbc: Database) -> None
     assert got == DOCUMENTED
 
 
-def test_strict_loading_rejects_overlapping_signals(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_strict_loading_rejects_overlapping_signals(tmp_path: Path) -> None:
     text = (importlib.resources.files("hal.wire") / "rtloop.dbc").read_text()
     broken = text.replace("SG_ Torque2 : 32|16@1-", "SG_ Torque2 : 24|16@1-")
     path = tmp_path / "broken.dbc"
