@@ -51,7 +51,11 @@ class AdaptivePD:
                     gamma: float, beta: float, setpoint_rad: Vector,
                     limiter: TorqueLimiter = NO_LIMIT) -> AdaptivePD:
         """Section VI: p = m_p, E = e_B, known part e_A; m^(0) = the nominal payload."""
-        ctrl = cls(lambda q: tuple((x,) for x in arm.gravity_payload_regressor(q)),
+        def e_b(q: Vector) -> Matrix:
+            b1, b2, b3 = arm.gravity_payload_regressor(q)
+            return ((b1,), (b2,), (b3,))
+
+        ctrl = cls(e_b,
                    (nominal_payload_kg,), kp, kd, gamma, beta, setpoint_rad,
                    known_gravity=arm.gravity_known_part, limiter=limiter)
         ctrl.payload_estimate_kg = lambda s: s.parameter_estimate[0]
@@ -76,15 +80,18 @@ class AdaptivePD:
         qt = [qi - q0 for qi, q0 in zip(q, self.setpoint_rad)]
         big_e = self.regressor(q)
         p_hat = state.parameter_estimate
-        u = [-kp * e - kd * v + sum(ej * pj for ej, pj in zip(row, p_hat))
-             for kp, kd, e, v, row in zip(self.kp, self.kd, qt, qd, big_e)]
+        if len(p_hat) == 1:  # Section VI: one scalar estimate, no inner sums
+            p0 = p_hat[0]
+            ep = [row[0] * p0 for row in big_e]
+        else:
+            ep = [sum([ej * pj for ej, pj in zip(row, p_hat)]) for row in big_e]
+        u = [x - kp * e - kd * v for x, kp, kd, e, v in zip(ep, self.kp, self.kd, qt, qd)]
         if self.known_gravity is not None:
             u = [ui + gi for ui, gi in zip(u, self.known_gravity(q))]
-        scale = 2.0 / (1.0 + 2.0 * sum(e * e for e in qt))
-        s = [self.gamma * v + scale * e for v, e in zip(qd, qt)]
+        scale = 2.0 / (1.0 + 2.0 * sum([e * e for e in qt]))
+        gamma = self.gamma
+        s = [gamma * v + scale * e for v, e in zip(qd, qt)]
         k = self.beta * dt
-        p_next = tuple(
-            pj - k * sum(big_e[i][j] * s[i] for i in range(len(s)))
-            for j, pj in enumerate(p_hat)
-        )
+        p_next = tuple([pj - k * sum([row[j] * si for row, si in zip(big_e, s)])
+                        for j, pj in enumerate(p_hat)])
         return self.limiter(u), APDState(p_next)

@@ -15,6 +15,7 @@ e(q) = e_A(q) + e_B(q) m_p. The potential is U = b1 sin q2 + b2 sin(q2 + q3).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from control.robot import Matrix, RobotModel, Vector
@@ -85,6 +86,7 @@ class Tomei3(RobotModel):
         self.payload_kg = payload_kg
         self.theta: Vector = self.params.at_payload(payload_kg)
         self.friction = self.params.friction_nm_s_per_rad
+        self._acceleration = _make_acceleration(self.theta, self.friction)
 
     # --- model interface -------------------------------------------------------------
     def inertia(self, q: Vector) -> Matrix:
@@ -122,29 +124,7 @@ class Tomei3(RobotModel):
     # --- fast forward dynamics for the plant (closed form of eq. 1) --------------------
     def acceleration(self, q: Vector, qd: Vector, u: Vector) -> Vector:
         """qdd from (1), with C qd expanded from the Christoffel symbols of (36)."""
-        a1, a2, a3, a4, a5, a6, a7, a8, b1, b2 = self.theta
-        q2, q3 = q[1], q[2]
-        qd1, qd2, qd3 = qd
-        c2, s2 = math.cos(q2), math.sin(q2)
-        c23, s23 = math.cos(q2 + q3), math.sin(q2 + q3)
-        c3, s3 = math.cos(q3), math.sin(q3)
-        d3_11 = -2.0 * a3 * c23 * s23 - a4 * c2 * s23
-        d2_11 = -2.0 * a2 * c2 * s2 + d3_11 - a4 * s2 * c23
-        d3_22 = -a4 * s3
-        d3_23 = -a7 * s3
-        h1 = qd1 * (d2_11 * qd2 + d3_11 * qd3)
-        h2 = qd3 * (d3_22 * qd2 + d3_23 * qd3) - 0.5 * d2_11 * qd1 * qd1
-        h3 = -0.5 * (d3_11 * qd1 * qd1 + d3_22 * qd2 * qd2)
-        f1, f2, f3 = self.friction
-        b2c23 = b2 * c23
-        r1 = u[0] - h1 - f1 * qd1
-        r2 = u[1] - h2 - b1 * c2 - b2c23 - f2 * qd2
-        r3 = u[2] - h3 - b2c23 - f3 * qd3
-        m11 = a1 + a2 * c2 * c2 + a3 * c23 * c23 + a4 * c2 * c23
-        m22 = a5 + a4 * c3
-        m23 = a6 + a7 * c3
-        det = m22 * a8 - m23 * m23
-        return (r1 / m11, (a8 * r2 - m23 * r3) / det, (m22 * r3 - m23 * r2) / det)
+        return self._acceleration(q, qd, u)
 
     # --- parameter regressor for the tracking laws ------------------------------------
     def regressor(self, q: Vector, qd: Vector, qd_r: Vector, qdd_r: Vector) -> Matrix:
@@ -172,6 +152,43 @@ class Tomei3(RobotModel):
         cols.append([0.0, c2, 0.0])
         cols.append([0.0, c23, c23])
         return tuple(tuple(cols[c][r] for c in range(10)) for r in range(3))
+
+
+def _make_acceleration(theta: Vector, friction: Vector) -> Callable[[Vector, Vector, Vector], Vector]:
+    """The closed-form forward dynamics of (1)+(36) with the parameters bound as constants.
+
+    C qd is expanded from the Christoffel symbols: with D2 = dB11/dq2, D3 = dB11/dq3,
+    E3 = dB22/dq3, G3 = dB23/dq3 (the only nonzero derivatives of B),
+    h1 = qd1 (D2 qd2 + D3 qd3), h2 = qd3 (E3 qd2 + G3 qd3) - D2 qd1^2 / 2,
+    h3 = -(D3 qd1^2 + E3 qd2^2) / 2; then B qdd = u - h - e - F qd is solved with
+    B11 alone and the 2 x 2 block of joints 2-3 by Cramer's rule. The parameters are
+    bound as closure constants: this runs four times per RK4 step.
+    """
+    a1, a2, a3, a4, a5, a6, a7, a8, b1, b2 = theta
+    f1, f2, f3 = friction
+    cos, sin = math.cos, math.sin
+
+    def acceleration(q: Vector, qd: Vector, u: Vector) -> Vector:
+        q2, q3 = q[1], q[2]
+        qd1, qd2, qd3 = qd
+        c2, s2, c3, s3 = cos(q2), sin(q2), cos(q3), sin(q3)
+        c23, s23 = c2 * c3 - s2 * s3, s2 * c3 + c2 * s3
+        d3_11 = -2.0 * a3 * c23 * s23 - a4 * c2 * s23
+        d2_11 = -2.0 * a2 * c2 * s2 + d3_11 - a4 * s2 * c23
+        d3_22 = -a4 * s3
+        d3_23 = -a7 * s3
+        b2c23 = b2 * c23
+        r1 = u[0] - qd1 * (d2_11 * qd2 + d3_11 * qd3) - f1 * qd1
+        r2 = (u[1] - qd3 * (d3_22 * qd2 + d3_23 * qd3) + 0.5 * d2_11 * qd1 * qd1
+              - b1 * c2 - b2c23 - f2 * qd2)
+        r3 = u[2] + 0.5 * (d3_11 * qd1 * qd1 + d3_22 * qd2 * qd2) - b2c23 - f3 * qd3
+        m22 = a5 + a4 * c3
+        m23 = a6 + a7 * c3
+        det = m22 * a8 - m23 * m23
+        return ((r1 / (a1 + a2 * c2 * c2 + a3 * c23 * c23 + a4 * c2 * c23),
+                 (a8 * r2 - m23 * r3) / det, (m22 * r3 - m23 * r2) / det))
+
+    return acceleration
 
 
 def _payload_affine_gravity(b: Vector, q: Vector) -> Vector:

@@ -42,8 +42,12 @@ class TorqueLimiter:
                 raise ValueError(
                     f"torque_limit_nm[{i}] = {lim!r}: must be > 0 N m (use inf for no limit)")
         self.limits_nm = tuple(float(x) for x in limits_nm)
+        self._unlimited = all(math.isinf(x) for x in self.limits_nm)
+        self._no_flags = (0,) * len(self.limits_nm)
 
-    def __call__(self, u: Vector) -> TorqueCommand:
+    def __call__(self, u: Vector | list[float]) -> TorqueCommand:
+        if self._unlimited:
+            return TorqueCommand(tuple(u), self._no_flags)
         out = []
         flags = []
         for ui, lim in zip(u, self.limits_nm):
