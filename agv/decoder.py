@@ -80,9 +80,11 @@ class DecoderCounters:
     """Statistics. ``bit_errors``: re-read mismatches and breaks whose offset jumped
     by more than one cell; ``slips``: breaks by exactly one cell (a missed or extra
     edge); ``off_track``: windows not printed on the track while TENTATIVE/LOCKED;
-    ``relocks``: LOCKED entered again after the first lock."""
+    ``relocks``: LOCKED entered again after the first lock; ``new_bits``: edges that
+    shifted a new cell into the register (the rest were re-reads)."""
 
     edges: int
+    new_bits: int
     bit_errors: int
     slips: int
     off_track: int
@@ -128,7 +130,7 @@ class SerialDecoder:
         self._prev_dir = 0
         self._cur = 0
         self._edges = self._bit_errors = self._slips = self._off_track = 0
-        self._locks = self._relocks = 0
+        self._locks = self._relocks = self._new_bits = 0
         self._state = DecoderState.NO_FIX
         self._reset_register()
         self._status = DecoderStatus(DecoderState.NO_FIX, None, 0, 0)
@@ -146,8 +148,8 @@ class SerialDecoder:
 
     @property
     def counters(self) -> DecoderCounters:
-        return DecoderCounters(self._edges, self._bit_errors, self._slips, self._off_track,
-                               self._locks, self._relocks)
+        return DecoderCounters(self._edges, self._new_bits, self._bit_errors, self._slips,
+                               self._off_track, self._locks, self._relocks)
 
     def feed(self, sync: int, code: int, direction: int) -> DecoderStatus:
         """One sample of the sync and code levels; a sync level change clocks ``code``."""
@@ -179,6 +181,7 @@ class SerialDecoder:
         self._prev_dir = direction
         cur, n = self._cur, self.n
         if self._len == 0:
+            self._new_bits += 1
             self._bits, self._len, self._vlo = bit, 1, cur
             if self._state is DecoderState.NO_FIX:
                 self._state = DecoderState.ACQUIRING
@@ -189,6 +192,7 @@ class SerialDecoder:
                 self._bit_errors += 1
                 self._fail()
             return self._publish()
+        self._new_bits += 1
         if rel == self._len:  # new bit at the high end
             self._bits |= bit << rel
             if self._len == n:
@@ -361,6 +365,7 @@ class SerialDecoder:
         states[at:at + f] = st
         positions[at:at + f] = pos
         self._edges += f
+        self._new_bits += f
         self._cur, self._vlo, self._bits = int(cur[-1]), int(vlo[-1]), int(w[-1])
         self._span_lo, self._span_hi = int(span_lo[-1]), int(span_hi[-1])
         return f

@@ -43,18 +43,18 @@ class ParallelDecoder:
 
     @property
     def counters(self) -> DecoderCounters:
-        return DecoderCounters(self._edges, self._bit_errors, self._slips, self._off_track,
-                               self._locks, self._relocks)
+        return DecoderCounters(self._edges, self._edges, self._bit_errors, self._slips,
+                               self._off_track, self._locks, self._relocks)
 
     def feed(self, sync: int, codes: Sequence[int], direction: int) -> DecoderStatus:
         """One sample: sync level and the n code levels (physical order)."""
         check_level("sync", sync)
+        if len(codes) != self.n:
+            raise ValueError(f"codes has {len(codes)} levels; the track needs n={self.n} heads")
         if sync == self._last_sync or self._last_sync is None:
             self._last_sync = sync
             return self._status
         self._last_sync = sync
-        if len(codes) != self.n:
-            raise ValueError(f"codes has {len(codes)} levels; the track needs n={self.n} heads")
         window = 0
         for i, level in enumerate(codes):
             window |= check_level(f"codes[{i}]", level) << i

@@ -125,7 +125,8 @@ def sample_walk(track: Track, x0_m: float, velocities: list[float]) -> tuple[
             d = 1 if v > 0 else -1
         s, c = track.levels_at(x)
         if i and s != sync[-1]:
-            truth.append((i, int(np.floor(max(prev_x, x) / q - 0.5))))
+            cell = int(np.floor(max(prev_x, x) / q - 0.5))
+            truth.append((i, cell % track.cells if track.closed else cell))
         sync.append(s)
         code.append(c)
         direction.append(d)

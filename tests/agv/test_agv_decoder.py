@@ -1,0 +1,161 @@
+"""Serial and parallel decoders on clean random walks, samples with jitter, batch path."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from agv_strategies import Walk, sample_walk, tracks, walk_from_moves, walks
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from agv.decoder import NO_POSITION, DecoderState, SerialDecoder
+from agv.layout import build_track
+from agv.parallel import ParallelDecoder
+from agv.track import Track
+
+LOCKED, TENTATIVE = DecoderState.LOCKED, DecoderState.TENTATIVE
+
+
+def run_edges(track: Track, walk: Walk, k: int | None = None) -> tuple[SerialDecoder, list]:
+    dec = SerialDecoder(track, k)
+    return dec, [dec.clock_bit(b, d) for b, d in zip(walk.bits, walk.directions)]
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.data())
+def test_clean_random_walk_reports_only_true_positions(data: st.DataObject) -> None:
+    track = data.draw(tracks())
+    walk = data.draw(walks(track))
+    dec, statuses = run_edges(track, walk)
+    for status, cell in zip(statuses, walk.cells):
+        if status.state in (LOCKED, TENTATIVE):
+            assert status.position == cell
+    c = dec.counters
+    assert (c.bit_errors, c.slips, c.off_track, c.relocks) == (0, 0, 0, 0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(tracks(kinds=("open", "closed")), st.integers(0, 10), st.sampled_from([1, -1]),
+       st.floats(0, 1))
+def test_monotone_run_locks_exactly_after_n_plus_k_bits(track: Track, k: int, d: int,
+                                                        frac: float) -> None:
+    n = track.n
+    start = int(frac * track.cells) if track.closed else (
+        int(frac * (track.cells - n - k)) if d == 1 else track.cells - int(frac * (track.cells - n - k)))
+    walk = walk_from_moves(track, start, [d] * (n + k))
+    if len(set(walk.directions)) > 1:
+        return  # hit the end of a short track
+    _, statuses = run_edges(track, walk, k)
+    states = [s.state for s in statuses]
+    assert states[: n - 1] == [DecoderState.ACQUIRING] * (n - 1)
+    assert states[n - 1] == (LOCKED if k == 0 else TENTATIVE)
+    assert states[-1] == LOCKED and LOCKED not in states[: n + k - 1]
+    assert statuses[-1].position == walk.cells[-1]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.data())
+def test_sampled_walk_with_jitter_and_reversals_decodes_every_edge(data: st.DataObject) -> None:
+    track = data.draw(tracks(kinds=("open", "closed")))
+    q = track.q_m
+    runs = data.draw(st.lists(st.tuples(st.sampled_from([1, -1]), st.integers(5, 400)),
+                              min_size=1, max_size=6))
+    speeds = data.draw(st.lists(st.floats(0.02, 0.45), min_size=8, max_size=8))
+    velocities = [d * speeds[i % 8] * q for j, (d, length) in enumerate(runs)
+                  for i in range(j, j + length)]
+    x0 = data.draw(st.floats(0.1, 0.9)) * track.length_m
+    if not track.closed:  # fold the path back into the open track, keeping the speed
+        lo, hi = q, track.length_m - q
+        xs = x0 + np.cumsum(velocities)
+        folded = lo + np.abs((xs - lo + (hi - lo)) % (2 * (hi - lo)) - (hi - lo))
+        velocities = np.diff(np.concatenate(([x0], folded))).tolist()
+    sync, code, direction, truth = sample_walk(track, x0, velocities)
+    dec = SerialDecoder(track)
+    statuses = [dec.feed(int(s), int(c), int(d)) for s, c, d in zip(sync, code, direction)]
+    for i, cell in truth:
+        if statuses[i].state is LOCKED:
+            assert statuses[i].position == cell
+    assert dec.counters.edges == len(truth) > 0
+    assert dec.counters.slips == dec.counters.bit_errors == 0
+    states, positions = SerialDecoder(track).feed_many(sync, code, direction)
+    assert states.tolist() == [int(s.state) for s in statuses]
+    assert positions.tolist() == [NO_POSITION if s.position is None else s.position
+                                  for s in statuses]
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.data())
+def test_batch_path_equals_streaming_even_with_garbage(data: st.DataObject) -> None:
+    track = data.draw(tracks())
+    walk = data.draw(walks(track, min_len=3 * track.n))
+    bits = list(walk.bits)
+    for i in data.draw(st.lists(st.integers(0, len(bits) - 1), max_size=4)):
+        bits[i] ^= 1
+    stream = SerialDecoder(track)
+    expected = [stream.clock_bit(b, d) for b, d in zip(bits, walk.directions)]
+    split = data.draw(st.integers(0, len(bits)))
+    batch = SerialDecoder(track)
+    s1, p1 = batch.clock_bits(bits[:split], walk.directions[:split])
+    s2, p2 = batch.clock_bits(bits[split:], walk.directions[split:])
+    assert np.concatenate((s1, s2)).tolist() == [int(s.state) for s in expected]
+    assert np.concatenate((p1, p2)).tolist() == [
+        NO_POSITION if s.position is None else s.position for s in expected]
+    assert batch.counters == stream.counters and batch.status == stream.status
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.data())
+def test_wrong_orientation_never_locks(data: st.DataObject) -> None:
+    """Vehicle facing the wrong way: directions inverted. Reversed windows are valid
+    forward windows, but 2n of them never continue each other, so no lock."""
+    track = data.draw(tracks(kinds=("open",)))
+    walk = data.draw(walks(track))
+    dec = SerialDecoder(track)
+    for b, d, cell in zip(walk.bits, walk.directions, walk.cells):
+        status = dec.clock_bit(b, -d)
+        assert status.state is not LOCKED or status.position == cell
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.data())
+def test_parallel_heads_fix_at_once_and_track_walks(data: st.DataObject) -> None:
+    track = data.draw(tracks(kinds=("open", "closed")))
+    n = track.n
+    walk = data.draw(walks(track))
+    dec = ParallelDecoder(track)
+    first = True
+    for cell, d in zip(walk.cells, walk.directions):
+        lo = cell if track.closed else min(cell, track.cells - n)
+        status = dec.clock_window(track.window_at(lo), d)
+        if lo != cell:
+            return  # heads would hang off the end of the track
+        assert status.state in (LOCKED, TENTATIVE) and status.position == cell
+        if first:
+            assert status.state is TENTATIVE
+            first = False
+
+
+def test_parallel_feed_and_single_fault() -> None:
+    track = build_track([1.0], 0.01)
+    n = track.n
+    dec = ParallelDecoder(track)
+    levels = [[int(track.code[c + i]) for i in range(n)] for c in range(10, 20)]
+    out = [dec.feed(s % 2, levels[s - 1], 1) for s in range(1, 10)]
+    assert out[0].state is DecoderState.NO_FIX  # the first sample only sets the sync level
+    assert out[1].position == 11 and out[2].state is LOCKED
+    bad = track.window_at(21) ^ 1
+    assert dec.clock_window(bad, 1).state is DecoderState.LOST
+    assert dec.clock_window(track.window_at(21), 1).state is TENTATIVE
+    with pytest.raises(ValueError, match="needs n="):
+        dec.feed(1, [0, 1], 1)
+
+
+@pytest.mark.parametrize("call", [
+    lambda d: d.clock_bit(2, 1), lambda d: d.clock_bit(1, 0), lambda d: d.feed(0, 0, 1) and
+    d.feed(1, 3, 1), lambda d: d.clock_bits([0, 1, 5], [1, 1, 1])])
+def test_bad_calls_name_the_argument(call: object) -> None:
+    dec = SerialDecoder(build_track([1.0], 0.01))
+    with pytest.raises(ValueError, match=r"(bit|direction|code|bits\[2\]).*must be"):
+        call(dec)  # type: ignore[operator]
+    with pytest.raises(ValueError, match="look_ahead"):
+        SerialDecoder(build_track([1.0], 0.01), -1)
