@@ -3,7 +3,7 @@
 Reference: the float law evaluated on the same wire values, i.e. q = r q_counts,
 q0 = r q0_counts, qd = r v / 2^V, m^ = payload_raw 2^-(P+X), exact cos (r = 2 pi / N).
 Notation: h_F = 2^-(F+1) is the largest error of one rounding into Q.F (round half up
-errs by [-1/2, +1/2) LSB); D(c) = |c_raw 2^-f - c| is the quantization error of a
+errs by (-1/2, +1/2] LSB); D(c) = |c_raw 2^-f - c| is the quantization error of a
 constant c (``Constant.error``); ec = cos-table bound + phase bound (``trig``).
 
 Torque of joint i, torque units (U), in the accumulator Q.T:

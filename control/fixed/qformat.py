@@ -16,7 +16,7 @@ shift of its two's-complement representation, so this is bit-exact with the C
 ``(int64_t)((x + (1LL << (s - 1))) >> s)`` that GCC and Clang emit as ASR on ARM
 (right shift of a negative signed value is implementation-defined before C23, and
 arithmetic on every MCU compiler in use; C23 defines it). The error of one
-rounding is in [-1/2, +1/2) LSB of the result. Shifts with s <= 0 are exact left
+rounding (rounded minus exact) is in (-1/2, +1/2] LSB. Shifts with s <= 0 are exact left
 shifts, saturated. The only division (:func:`div_round`) takes a non-negative
 numerator and a positive denominator, where C's truncating ``/`` equals floor.
 
