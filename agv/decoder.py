@@ -27,8 +27,8 @@ States and transitions (``k`` = look-ahead, default ``n``):
 
 Every new window is decoded absolutely with the flat lookup table and must agree
 with the current offset. A disagreement, a re-read mismatch or an off-track window
-while TENTATIVE/LOCKED resets the register (all bits read before the fault are
-dropped, so none can seed a wrong fix). With ``k >= n`` a span of ``n + k >= 2n``
+while TENTATIVE/LOCKED resets the register to the bit of this edge alone (every
+bit read before the fault was detected is dropped, so none can seed a wrong fix). With ``k >= n`` a span of ``n + k >= 2n``
 cells around one flipped, missing or extra bit always holds n clean consecutive bits
 on one side, which fixes the offset; so after a single fault a wrong position is
 reported LOCKED for fewer than n edges, and the decoder never locks onto a wrong one.
@@ -165,10 +165,12 @@ class SerialDecoder:
         self._last_sync = sync
         return self.clock_bit(code, direction)
 
-    def _fail(self) -> None:
+    def _fail(self, bit: int) -> None:
+        """Drop the fix and every bit read before this edge; keep this edge's ``bit``."""
         self._state = (DecoderState.LOST if self._state in (DecoderState.LOCKED, DecoderState.LOST)
                        else DecoderState.ACQUIRING)
         self._reset_register()
+        self._bits, self._len, self._vlo = bit, 1, self._cur
 
     def clock_bit(self, bit: int, direction: int) -> DecoderStatus:
         """One sync edge crossed moving ``direction`` (+1/-1) that latched code ``bit``."""
@@ -190,7 +192,7 @@ class SerialDecoder:
         if 0 <= rel < self._len:  # re-read of a cell still in the register
             if (self._bits >> rel) & 1 != bit:
                 self._bit_errors += 1
-                self._fail()
+                self._fail(bit)
             return self._publish()
         self._new_bits += 1
         if rel == self._len:  # new bit at the high end
@@ -206,15 +208,15 @@ class SerialDecoder:
             if self._len < n:
                 self._len += 1
         if self._len == n:
-            self._check_window()
+            self._check_window(bit)
         return self._publish()
 
-    def _check_window(self) -> None:
+    def _check_window(self, bit: int) -> None:
         cell = self._lut[self._bits]
         if cell < 0:
             if self._offset is not None:
                 self._off_track += 1
-                self._fail()
+                self._fail(bit)
             return
         candidate = cell - self._vlo
         vlo, vhi = self._vlo, self._vlo + self.n - 1
@@ -231,7 +233,7 @@ class SerialDecoder:
                     self._slips += 1
                 else:
                     self._bit_errors += 1
-                self._fail()
+                self._fail(bit)
                 return
             self._span_lo = min(self._span_lo, vlo)
             self._span_hi = max(self._span_hi, vhi)

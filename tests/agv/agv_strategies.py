@@ -60,13 +60,18 @@ class Walk:
     bits: list[int]
 
 
-def walk_from_moves(track: Track, start_gap: int, moves: list[int]) -> Walk:
-    """Apply moves of +/-1; a move off an open track turns the head around instead."""
+def walk_from_moves(track: Track, start_gap: int, moves: list[int], bounce: bool = False) -> Walk:
+    """Apply moves of +/-1; a move off an open track turns the head around instead
+    (with ``bounce``, all later moves are mirrored too, so the head shuttles)."""
     j, cells, dirs = start_gap, [], []
     n_cells = track.cells
-    for d in moves:
+    sign = 1
+    for move in moves:
+        d = move * sign
         if not track.closed and ((d == 1 and j >= n_cells) or (d == -1 and j <= 0)):
             d = -d
+            if bounce:
+                sign = -sign
         if d == 1:
             cells.append(j % n_cells if track.closed else j)
             j += 1
