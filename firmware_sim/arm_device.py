@@ -1,0 +1,158 @@
+"""The arm as a bus device: the drive logic, the plant and the encoders behind one node.
+
+``ArmDevice`` implements :class:`firmware_sim.device.Device`: TORQUE_CMD, CONTROL and
+HOST_HEARTBEAT in; JOINT1..3_STATE (cyclic), ARM_HEARTBEAT and ARM_FAULT out. The plant is
+``firmware_sim.plant.ArmPlant`` (RK4 under a held torque) stepped by a fixed period; the
+holding brake is on whenever the drive is not ACTIVE, as in ``sim://``. Positions are
+quantised by the encoder (``counts_per_rev``) and velocities saturate at the wire range.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from control.casestudy import initial_offset_rad
+from control.config import Config
+from firmware_sim.device import Frame, TxCounters
+from firmware_sim.drive import ArmDrive, DriveSettings
+from firmware_sim.encoder import JointSensor
+from firmware_sim.plant import ArmPlant
+from hal.wire import (
+    CONTROL_ID,
+    ENCODER_COUNTS_PER_REV,
+    HOST_HEARTBEAT_ID,
+    JOINT_STATE_IDS,
+    TORQUE_CMD_ID,
+    FaultCode,
+    NodeState,
+    encode_joint_state,
+    frame_spec,
+)
+
+PLANTS = ("tomei3",)
+_VEL = frame_spec("JOINT1_STATE").signal("Velocity")
+_POS = frame_spec("JOINT1_STATE").signal("Position")
+
+
+@dataclass(frozen=True)
+class ArmSettings:
+    """The simulated arm: plant, initial condition and encoders.
+
+    Args:
+        plant: model name (``tomei3``).
+        payload_kg: true payload; None = ``[robot] payload_kg`` of the configuration.
+        q_init_rad: start at rest here; or
+        initial_error_mm: start at rest at q0 - delta (1, 1, 1) this far (end effector) from
+            the set point q0 of the configuration (the case-study scenarios); neither = q0.
+        counts_per_rev: encoder counts per revolution (the wire's default 2^20).
+        step_s: longest RK4 step; None = one step per period.
+        noise_rad, noise_rad_s, seed: Gaussian measurement noise and its seed.
+    """
+
+    plant: str = "tomei3"
+    payload_kg: float | None = None
+    q_init_rad: tuple[float, float, float] | None = None
+    initial_error_mm: float | None = None
+    counts_per_rev: int = ENCODER_COUNTS_PER_REV
+    step_s: float | None = None
+    noise_rad: float = 0.0
+    noise_rad_s: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.plant not in PLANTS:
+            raise ValueError(f"plant = {self.plant!r}: expected one of {list(PLANTS)}")
+        if self.payload_kg is not None and not (math.isfinite(self.payload_kg)
+                                                and 0.0 <= self.payload_kg <= 1e3):
+            raise ValueError(f"payload_kg = {self.payload_kg!r}: expected 0..1000 kg")
+        if self.q_init_rad is not None and self.initial_error_mm is not None:
+            raise ValueError("give q_init_rad or initial_error_mm, not both")
+        if self.q_init_rad is not None and (len(self.q_init_rad) != 3 or not all(
+                math.isfinite(x) for x in self.q_init_rad)):
+            raise ValueError(f"q_init_rad = {self.q_init_rad!r}: expected three finite "
+                             "angles in rad")
+        if self.initial_error_mm is not None and not (0.0 <= self.initial_error_mm < 1000.0):
+            raise ValueError(f"initial_error_mm = {self.initial_error_mm!r}: expected "
+                             "0 <= mm < 1000")
+        if isinstance(self.counts_per_rev, bool) or not isinstance(self.counts_per_rev, int) \
+                or not 1 <= self.counts_per_rev <= 1 << 23:
+            raise ValueError(f"counts_per_rev = {self.counts_per_rev!r}: expected an int in "
+                             "1..2^23 (the wire's int24 position must hold one turn)")
+
+    def initial_position_rad(self, config: Config) -> tuple[float, ...]:
+        q0 = config.controller.setpoint_rad
+        if self.q_init_rad is not None:
+            return self.q_init_rad
+        if self.initial_error_mm:
+            delta = initial_offset_rad(q0, self.initial_error_mm,
+                                       config.robot.params.link_lengths_m)
+            return tuple(x - delta for x in q0)
+        return q0
+
+
+class ArmDevice:
+    """Drive + plant + encoders of the 3-joint arm as one bus device (see the module doc)."""
+
+    name = "ARM_DRIVE"
+    rx_ids = frozenset({TORQUE_CMD_ID, CONTROL_ID, HOST_HEARTBEAT_ID})
+
+    def __init__(self, config: Config, arm: ArmSettings, drive: DriveSettings,
+                 period_s: float, start_s: float) -> None:
+        if not (math.isfinite(period_s) and period_s > 0.0):
+            raise ValueError(f"period_s = {period_s!r}: expected a period > 0 s")
+        payload = config.robot.payload_kg if arm.payload_kg is None else arm.payload_kg
+        self.arm = arm
+        self.period_s = period_s
+        self.drive = ArmDrive(drive, start_s)
+        self.plant = ArmPlant(config.robot.plant(payload), arm.initial_position_rad(config),
+                              arm.step_s or period_s)
+        self.sensor = JointSensor(3, arm.counts_per_rev, arm.noise_rad, arm.noise_rad_s,
+                                  arm.seed)
+        self._tx = TxCounters()
+        self._pos_limit_rad = _POS.raw_max * math.tau / arm.counts_per_rev
+        self.steps = 0
+
+    def on_frame(self, arbitration_id: int, data: bytes, now_s: float) -> bool:
+        return self.drive.on_frame(arbitration_id, data, now_s)
+
+    def housekeeping(self, now_s: float) -> list[Frame]:
+        return self.drive.tick(now_s)
+
+    def step(self, dt_s: float, now_s: float) -> None:
+        plant, drive = self.plant, self.drive
+        if drive.state is NodeState.ACTIVE:
+            if plant.brake_engaged:
+                plant.release_brake()
+            plant.hold(drive.torque_nm(now_s))
+        elif not plant.brake_engaged:
+            plant.engage_brake()
+        plant.advance_to(plant.t_s + dt_s)
+        self.steps += 1
+
+    def cyclic_frames(self) -> list[Frame]:
+        q, qd = self.sensor.measure(self.plant.q, self.plant.qd)
+        drive = self.drive
+        enabled = drive.torque_enabled
+        fault = drive.state in (NodeState.FAULT, NodeState.ESTOP)
+        frames = []
+        lim = self._pos_limit_rad
+        for j, frame_id in enumerate(JOINT_STATE_IDS):
+            pos = q[j]
+            if not -lim <= pos <= lim:   # multi-turn range exceeded: saturate and latch
+                drive.raise_fault(FaultCode.ENCODER_FAULT, j + 1, drive.start_s + self.plant.t_s)
+                pos = min(max(pos, -lim), lim)
+            vel = min(max(qd[j], _VEL.minimum), _VEL.maximum)
+            frames.append((frame_id, encode_joint_state(
+                j + 1, pos, vel, self._tx.take(frame_id), torque_enabled=enabled,
+                torque_limited=drive.torque_limited[j], fault=fault,
+                counts_per_rev=self.arm.counts_per_rev)))
+        return frames
+
+    def raise_fault(self, code: int, channel: int, now_s: float) -> None:
+        self.drive.raise_fault(code, channel, now_s)
+
+    def shutdown(self, now_s: float) -> list[Frame]:
+        frames = self.drive.shutdown(now_s)
+        self.plant.engage_brake()
+        return frames + self.cyclic_frames()

@@ -1,0 +1,341 @@
+"""The arm drive unit's firmware logic: node states, latching command watchdog, torque clamp.
+
+Pure logic, no bus and no clock: frames go in with :meth:`ArmDrive.on_frame`, timers run
+in :meth:`ArmDrive.tick`, and :meth:`ArmDrive.torque_nm` is the torque the power stage
+applies at a given time. States are the DBC ``NodeState`` table::
+
+    INIT --boot--> IDLE --ARM--> ARMED --ENABLE--> ACTIVE
+    IDLE/ARMED/ACTIVE --DISABLE--> IDLE
+    any --ESTOP--> ESTOP (latched)     ACTIVE --watchdog/E2E errors/fault--> FAULT (latched)
+    FAULT/ESTOP --CLEAR_FAULT--> IDLE  (then ARM and ENABLE again: the explicit re-arm)
+
+Watchdog (moteus-style, latching): entering ACTIVE starts it; only a TORQUE_CMD that passes
+the E2E check *and* advances the alive counter (status INITIAL, OK or OK_SOME_LOST) feeds it.
+A repeated counter, a counter jump beyond ``max_delta_counter``, a bad CRC or length (a wrong
+data ID is a bad CRC), heartbeats, CONTROL frames and remote frames never feed it. If no
+fresh command arrives for ``watchdog_s``, the torque is zero from that instant
+(:meth:`torque_nm` checks the deadline itself) and the next :meth:`tick` latches FAULT with
+WATCHDOG_TIMEOUT. Outside ACTIVE the torque is zero and the holding brake is on.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from firmware_sim.device import Frame, TxCounters
+from hal.wire import (
+    ARM_FAULT_ID,
+    ARM_HEARTBEAT_ID,
+    CONTROL_ID,
+    FRESH,
+    HOST_HEARTBEAT_ID,
+    TORQUE_CMD_ID,
+    TORQUE_MAX_NM,
+    ControlRequest,
+    ControlTarget,
+    E2EReceiver,
+    E2EStatus,
+    FaultCode,
+    NodeState,
+    decode_control,
+    decode_torque_command,
+    encode_fault,
+    encode_heartbeat,
+    frame_spec,
+)
+
+NODE = "ARM_DRIVE"
+N_JOINTS = 3
+_HB = frame_spec("ARM_HEARTBEAT")
+_FAULT = frame_spec("ARM_FAULT")
+LATCHED = frozenset({NodeState.FAULT, NodeState.ESTOP})
+MAX_EVENTS = 10_000
+
+
+@dataclass(frozen=True)
+class DriveSettings:
+    """Firmware parameters of the arm drive (thresholds belong to the drive, not the wire).
+
+    Args:
+        watchdog_s: longest gap between fresh torque commands in ACTIVE, s (> 0).
+        torque_limit_nm: per-joint clamp |tau| <= limit (inf = only the wire range).
+        max_delta_counter: largest command counter step still fresh (1 = no loss), 1..14.
+        error_limit: E2E error score that latches CRC_ERROR / COUNTER_ERROR (+1 per bad
+            command, -1 per fresh one, counted in ACTIVE only), >= 1.
+        host_heartbeat_s: HOST_HEARTBEAT_LOST after this long without a valid host
+            heartbeat while ARMED or ACTIVE; None = not monitored.
+        boot_s: time spent in INIT after start, s.
+    """
+
+    watchdog_s: float = 0.005
+    torque_limit_nm: tuple[float, float, float] = (math.inf, math.inf, math.inf)
+    max_delta_counter: int = 2
+    error_limit: int = 8
+    host_heartbeat_s: float | None = None
+    boot_s: float = 0.0
+    heartbeat_period_s: float = _HB.cycle_ms / 1000.0
+    heartbeat_offset_s: float = _HB.offset_ms / 1000.0
+    fault_repeat_s: float = _FAULT.min_gap_ms / 1000.0
+
+    def __post_init__(self) -> None:
+        _positive("watchdog_s", self.watchdog_s, "s")
+        if len(self.torque_limit_nm) != N_JOINTS or not all(
+                isinstance(x, (int, float)) and x > 0 for x in self.torque_limit_nm):
+            raise ValueError(f"torque_limit_nm = {self.torque_limit_nm!r}: expected three "
+                             "limits > 0 N m (inf for none)")
+        if isinstance(self.max_delta_counter, bool) or self.max_delta_counter not in range(1, 15):
+            raise ValueError(f"max_delta_counter = {self.max_delta_counter!r}: expected an "
+                             "int in 1..14 (1 = no lost command tolerated)")
+        if isinstance(self.error_limit, bool) or not isinstance(self.error_limit, int) \
+                or self.error_limit < 1:
+            raise ValueError(f"error_limit = {self.error_limit!r}: expected an int >= 1")
+        if self.host_heartbeat_s is not None:
+            _positive("host_heartbeat_s", self.host_heartbeat_s, "s")
+        if not (math.isfinite(self.boot_s) and self.boot_s >= 0.0):
+            raise ValueError(f"boot_s = {self.boot_s!r}: expected a time >= 0 s")
+        for name in ("heartbeat_period_s", "fault_repeat_s"):
+            _positive(name, getattr(self, name), "s")
+
+
+def _positive(name: str, value: float, unit: str) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{name} = {value!r}: expected a finite value > 0 {unit}")
+
+
+@dataclass(frozen=True)
+class DriveEvent:
+    """Something the drive did: a transition, a rejected request, a fault."""
+
+    t_s: float
+    what: str
+
+
+@dataclass
+class DriveCounts:
+    """Running totals of what the drive received and did."""
+
+    commands_fresh: int = 0
+    commands_applied: int = 0
+    commands_repeated: int = 0
+    commands_wrong_sequence: int = 0
+    commands_bad_e2e: int = 0
+    controls_accepted: int = 0
+    controls_rejected: int = 0
+    controls_bad_e2e: int = 0
+    host_heartbeats: int = 0
+    watchdog_trips: int = 0
+    torque_limited: int = 0
+    statuses: dict[str, int] = field(default_factory=dict)
+
+
+class ArmDrive:
+    """State machine, watchdog and torque clamp of the three-joint arm drive."""
+
+    def __init__(self, settings: DriveSettings, start_s: float) -> None:
+        self.settings = settings
+        self.start_s = start_s
+        self.state = NodeState.INIT
+        self.fault: tuple[FaultCode, int] | None = None   # latched (code, channel)
+        self.counts = DriveCounts()
+        self.events: list[DriveEvent] = []
+        self.torque_limited: tuple[bool, ...] = (False,) * N_JOINTS
+        self._held_nm: tuple[float, ...] = (0.0,) * N_JOINTS
+        self._deadline_s = -math.inf
+        self._cmd_rx = E2EReceiver.for_frame("TORQUE_CMD", settings.max_delta_counter)
+        self._ctl_rx = E2EReceiver.for_frame("CONTROL", 14)
+        self._hb_rx = E2EReceiver.for_frame("HOST_HEARTBEAT", 14)
+        self._crc_score = 0
+        self._seq_score = 0
+        self._host_seen_s = start_s
+        self._tx = TxCounters()
+        self._pending: list[Frame] = []
+        self._next_hb_s = start_s + settings.heartbeat_offset_s
+        self._next_fault_s = math.inf
+        limits = tuple(min(x, TORQUE_MAX_NM) for x in settings.torque_limit_nm)
+        self._limit_nm = limits
+
+    # -- inputs ---------------------------------------------------------------------------
+    def on_frame(self, arbitration_id: int, data: bytes, now_s: float) -> bool:
+        """Take one received data frame; True if it is a fresh TORQUE_CMD (lockstep trigger)."""
+        if arbitration_id == TORQUE_CMD_ID:
+            return self._on_torque(data, now_s)
+        if arbitration_id == CONTROL_ID:
+            self._on_control(data, now_s)
+        elif arbitration_id == HOST_HEARTBEAT_ID:
+            if self._hb_rx.check(data) in FRESH:
+                self.counts.host_heartbeats += 1
+                self._host_seen_s = now_s
+        return False
+
+    def _on_torque(self, data: bytes, now_s: float) -> bool:
+        status = self._cmd_rx.check(data)
+        c = self.counts
+        c.statuses[status.value] = c.statuses.get(status.value, 0) + 1
+        active = self.state is NodeState.ACTIVE
+        if status not in FRESH:
+            if status is E2EStatus.ERROR:
+                c.commands_bad_e2e += 1
+                self._crc_score += active
+            else:
+                if status is E2EStatus.REPEATED:
+                    c.commands_repeated += 1
+                else:
+                    c.commands_wrong_sequence += 1
+                self._seq_score += active
+            self._check_scores(now_s)
+            return False
+        c.commands_fresh += 1
+        if active:
+            self._crc_score = max(0, self._crc_score - 1)
+            self._seq_score = max(0, self._seq_score - 1)
+            self._apply(decode_torque_command(data).torques_nm, now_s)
+        return True
+
+    def _apply(self, torques_nm: tuple[float, float, float], now_s: float) -> None:
+        held, limited = [], []
+        for tau, lim in zip(torques_nm, self._limit_nm):
+            clamped = min(max(tau, -lim), lim)
+            held.append(clamped)
+            limited.append(clamped != tau)
+        self._held_nm = tuple(held)
+        self.torque_limited = tuple(limited)
+        self.counts.commands_applied += 1
+        self.counts.torque_limited += any(limited)
+        self._deadline_s = now_s + self.settings.watchdog_s
+
+    def _check_scores(self, now_s: float) -> None:
+        limit = self.settings.error_limit
+        if self._crc_score >= limit:
+            self.raise_fault(FaultCode.CRC_ERROR, 0, now_s)
+        elif self._seq_score >= limit:
+            self.raise_fault(FaultCode.COUNTER_ERROR, 0, now_s)
+
+    def _on_control(self, data: bytes, now_s: float) -> None:
+        if self._ctl_rx.check(data) not in FRESH:
+            self.counts.controls_bad_e2e += 1
+            return
+        try:
+            ctl = decode_control(data)
+        except ValueError as exc:       # CRC-valid but an undefined request or target
+            self._reject(f"CONTROL ignored: {exc}", now_s)
+            return
+        if ctl.target not in (ControlTarget.ALL, ControlTarget.ARM_DRIVE):
+            return
+        self.request(ctl.request, now_s)
+
+    def request(self, request: ControlRequest, now_s: float) -> bool:
+        """Apply a CONTROL request; False (and an event) if the state does not allow it."""
+        s = self.state
+        if request is ControlRequest.ESTOP:
+            if s is not NodeState.ESTOP:
+                self._latch(NodeState.ESTOP, FaultCode.ESTOP, 0, now_s)
+            return self._accepted()
+        target = {ControlRequest.CLEAR_FAULT: NodeState.IDLE if s in LATCHED else None,
+                  ControlRequest.DISABLE: NodeState.IDLE if s in (
+                      NodeState.IDLE, NodeState.ARMED, NodeState.ACTIVE) else None,
+                  ControlRequest.ARM: NodeState.ARMED if s is NodeState.IDLE else None,
+                  ControlRequest.ENABLE: NodeState.ACTIVE if s is NodeState.ARMED else None,
+                  }[request]
+        if target is None:
+            self._reject(f"{request.name} rejected in {s.name}", now_s)
+            return False
+        if request is ControlRequest.CLEAR_FAULT and self.fault is not None:
+            code, channel = self.fault
+            self._send_fault(code, False, channel)
+            self.fault = None
+            self._next_fault_s = math.inf
+        if target is NodeState.ARMED:
+            self._host_seen_s = now_s
+        if target is NodeState.ACTIVE:
+            self._cmd_rx.reset()
+            self._crc_score = self._seq_score = 0
+            self._deadline_s = now_s + self.settings.watchdog_s
+        self._enter(target, now_s)
+        return self._accepted()
+
+    def _accepted(self) -> bool:
+        self.counts.controls_accepted += 1
+        return True
+
+    def _reject(self, what: str, now_s: float) -> None:
+        self.counts.controls_rejected += 1
+        self._event(now_s, what)
+
+    # -- faults and states ----------------------------------------------------------------
+    def raise_fault(self, code: int, channel: int, now_s: float) -> None:
+        """Latch FAULT with ``code`` (a FaultCode) on ``channel`` (0 = unit, 1..3 joints)."""
+        if self.state in LATCHED:
+            return
+        self._latch(NodeState.FAULT, FaultCode(code), channel, now_s)
+
+    def _latch(self, state: NodeState, code: FaultCode, channel: int, now_s: float) -> None:
+        self.fault = (code, channel)
+        self._send_fault(code, True, channel)
+        self._next_fault_s = now_s + self.settings.fault_repeat_s
+        self._enter(state, now_s, f" ({code.name}, channel {channel})")
+
+    def _enter(self, state: NodeState, now_s: float, why: str = "") -> None:
+        if state is not NodeState.ACTIVE:
+            self._held_nm = (0.0,) * N_JOINTS
+            self.torque_limited = (False,) * N_JOINTS
+        if state is not self.state:
+            self._event(now_s, f"{self.state.name} -> {state.name}{why}")
+            self.state = state
+
+    def _event(self, now_s: float, what: str) -> None:
+        if len(self.events) < MAX_EVENTS:
+            self.events.append(DriveEvent(now_s - self.start_s, what))
+
+    def _send_fault(self, code: FaultCode, active: bool, channel: int) -> None:
+        self._pending.append((ARM_FAULT_ID, encode_fault(
+            NODE, code, active, channel, self._tx.take(ARM_FAULT_ID))))
+
+    # -- timers and outputs ---------------------------------------------------------------
+    def tick(self, now_s: float) -> list[Frame]:
+        """Run the timers at ``now_s``; returns heartbeat and fault frames due now."""
+        st = self.settings
+        if self.state is NodeState.INIT and now_s - self.start_s >= st.boot_s:
+            self._enter(NodeState.IDLE, now_s)
+        if self.state is NodeState.ACTIVE and now_s > self._deadline_s:
+            self.counts.watchdog_trips += 1
+            self.raise_fault(FaultCode.WATCHDOG_TIMEOUT, 0, now_s)
+        if st.host_heartbeat_s is not None and self.state in (NodeState.ARMED, NodeState.ACTIVE) \
+                and now_s - self._host_seen_s > st.host_heartbeat_s:
+            self.raise_fault(FaultCode.HOST_HEARTBEAT_LOST, 0, now_s)
+        if self.fault is not None and now_s >= self._next_fault_s:
+            code, channel = self.fault
+            self._send_fault(code, True, channel)
+            while self._next_fault_s <= now_s:
+                self._next_fault_s += st.fault_repeat_s
+        if now_s >= self._next_hb_s:
+            self._pending.append(self.heartbeat())
+            while self._next_hb_s <= now_s:
+                self._next_hb_s += st.heartbeat_period_s
+        out, self._pending = self._pending, []
+        return out
+
+    def heartbeat(self) -> Frame:
+        """An ARM_HEARTBEAT frame with the current state (takes the next counter)."""
+        return (ARM_HEARTBEAT_ID,
+                encode_heartbeat(NODE, self.state, self._tx.take(ARM_HEARTBEAT_ID)))
+
+    def torque_nm(self, now_s: float) -> tuple[float, ...]:
+        """Torque applied at ``now_s``: the clamped command while ACTIVE and fed, else zero."""
+        if self.state is NodeState.ACTIVE and now_s <= self._deadline_s:
+            return self._held_nm
+        return (0.0,) * N_JOINTS
+
+    @property
+    def torque_enabled(self) -> bool:
+        return self.state is NodeState.ACTIVE
+
+    def shutdown(self, now_s: float) -> list[Frame]:
+        """Power stage off: torque zero, state IDLE (a latched state stays); last frames."""
+        if self.state not in LATCHED:
+            self._enter(NodeState.IDLE, now_s, " (shutdown)")
+        self._held_nm = (0.0,) * N_JOINTS
+        out, self._pending = self._pending, []
+        out.append(self.heartbeat())
+        return out
