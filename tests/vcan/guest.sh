@@ -111,7 +111,7 @@ step candump_check "$PY" tests/vcan/candump.py "$OUT/pytest.candump.log"
 # --- MORE STEPS ----------------------------------------------------------------------------
 # Add the closed-loop run here; it gets its own capture in $OUT/<name>.candump.log. Example:
 #   step closed_loop "$PY" -m tools.cli run --hal socketcan://$CHANNEL --out "$OUT/closed_loop"
-#   step closed_loop_dbc "$PY" tests/vcan/candump.py --dbc hal/rtloop.dbc \
+#   step closed_loop_dbc "$PY" tests/vcan/candump.py --dbc hal/wire/rtloop.dbc \
 #       "$OUT/closed_loop.candump.log"
 # ---------------------------------------------------------------------------------------------
 

@@ -104,6 +104,22 @@ trap - INT TERM
 total_s=$(( $(date +%s) - started ))
 [ -n "$booted_s" ] || { [ -e "$OUT/booted" ] && booted_s="<$total_s"; } || true
 
+# The last line is the guest pytest's count, in the plain "N passed, N failed" form.
+summary() {
+    [ -s "$OUT/junit-vcan.xml" ] || return 0
+    python3 - "$OUT/junit-vcan.xml" <<'PY' || true
+import sys, xml.etree.ElementTree as ET
+suites = ET.parse(sys.argv[1]).getroot().iter("testsuite")
+n = {k: 0 for k in ("tests", "failures", "errors", "skipped")}
+for suite in suites:
+    for k in n:
+        n[k] += int(suite.get(k, 0))
+passed = n["tests"] - n["failures"] - n["errors"] - n["skipped"]
+print(f"vcan: {passed} passed, {n['failures'] + n['errors']} failed, {n['skipped']} skipped")
+PY
+}
+trap summary EXIT
+
 # Everything the guest wrote is already in $OUT (the shared folder): show it.
 show() { [ -s "$1" ] || return 0; echo "===== $(basename "$1") ====="; cat "$1"; }
 show "$OUT/guest.log"
