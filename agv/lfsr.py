@@ -191,12 +191,28 @@ class Lfsr:
         return (self.period - steps) % self.period
 
 
-def windows(bits: Bits, n: int) -> npt.NDArray[np.int64]:
-    """All n-bit windows ``W(p)`` of ``bits`` (physical order, bit i = cell p + i)."""
+def windows(bits: npt.NDArray[np.integer], n: int) -> npt.NDArray[np.int64]:
+    """All n-bit windows ``W(p)`` of ``bits`` (physical order, bit i = cell p + i).
+
+    Vectorised sliding accumulation by bytes: ``np.packbits`` at the 8 phases gives
+    every 8-bit window, and ``ceil(n / 8)`` shifted ORs of those give the n-bit ones.
+    Words are uint32 for n <= 32 (the return is int-valued either way).
+    """
     count = len(bits) - n + 1
+    dtype = np.uint32 if n <= 32 else np.uint64
     if count <= 0:
-        return np.zeros(0, dtype=np.int64)
-    w = np.zeros(count, dtype=np.int64)
-    for i in range(n):
-        w |= bits[i:i + count].astype(np.int64) << i
-    return w
+        return np.zeros(0, dtype=dtype)  # type: ignore[return-value]
+    nbytes = (n + 7) // 8
+    m = count + 8 * (nbytes - 1)  # byte-window positions needed
+    padded = np.zeros(m + 16, dtype=np.uint8)
+    padded[:len(bits)] = bits
+    b8 = np.empty(m, dtype=np.uint8)
+    for off in range(8):
+        k = (m - off + 7) // 8
+        b8[off::8] = np.packbits(padded[off:off + 8 * k], bitorder="little")[:k]
+    w = b8[:count].astype(dtype)
+    for j in range(1, nbytes):
+        w |= b8[8 * j:8 * j + count].astype(dtype) << dtype(8 * j)
+    if n % 8:
+        w &= dtype((1 << n) - 1)
+    return w  # type: ignore[return-value]

@@ -26,6 +26,7 @@ import numpy.typing as npt
 from agv.lfsr import Bits, Lfsr, windows
 
 NOT_ON_TRACK = -1
+TABLE_CHUNK = 1 << 16
 
 
 @dataclass(frozen=True)
@@ -133,17 +134,27 @@ class Track:
     def lookup_table(self) -> npt.NDArray[np.int32]:
         """Flat table of ``2**n`` int32: window -> its lowest track cell, or NOT_ON_TRACK.
 
-        Raises ValueError if two places on the track print the same window.
+        Filled in chunks of TABLE_CHUNK windows so the build needs little more memory
+        than the table itself. Raises ValueError if a window is printed twice.
         """
-        table = np.full(1 << self.n, NOT_ON_TRACK, dtype=np.int32)
-        for i, seg in enumerate(self.segments):
-            w = self.segment_windows(i)
-            if np.any(table[w] != NOT_ON_TRACK) or len(np.unique(w)) != len(w):
-                raise ValueError(
-                    f"segment {seg.name!r} repeats a window already on the track; the track "
-                    "is ambiguous: use disjoint sequence ranges or a larger n"
-                )
-            table[w] = seg.first_cell + np.arange(len(w), dtype=np.int32)
+        n = self.n
+        table = np.full(1 << n, NOT_ON_TRACK, dtype=np.int32)
+        expected = 0
+        for seg in self.segments:
+            bits = self.code[seg.first_cell:seg.first_cell + seg.cells]
+            if self.closed:
+                bits = np.concatenate((bits, bits[:n - 1]))
+            count = len(bits) - n + 1
+            expected += count
+            for c0 in range(0, count, TABLE_CHUNK):
+                c1 = min(count, c0 + TABLE_CHUNK)
+                table[windows(bits[c0:c1 + n - 1], n)] = np.arange(
+                    seg.first_cell + c0, seg.first_cell + c1, dtype=np.int32)
+        if np.count_nonzero(table != NOT_ON_TRACK) != expected:  # a repeat overwrote an entry
+            raise ValueError(
+                "the track prints some window twice, so it is ambiguous: use disjoint "
+                "sequence ranges within one period, or a larger n"
+            )
         return table
 
     def junction_windows(self, a: int, b: int) -> npt.NDArray[np.int64]:
@@ -151,7 +162,7 @@ class Track:
         sa, sb = self.segments[a], self.segments[b]
         tail = self.code[sa.first_cell + sa.cells - (self.n - 1):sa.first_cell + sa.cells]
         head = self.code[sb.first_cell:sb.first_cell + self.n - 1]
-        return windows(np.concatenate((tail, head)), self.n)[1:-1]
+        return windows(np.concatenate((tail, head)), self.n)
 
     def junction_conflicts(self) -> list[tuple[int, int]]:
         """Junctions any of whose straddling windows decode to a cell on the track."""

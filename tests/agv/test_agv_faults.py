@@ -101,7 +101,8 @@ def test_crossing_a_junction_never_reports_another_segment(track: Track,
         s = dec.clock_bit(track.code_level(c), 1)
         if s.state in (LOCKED, DecoderState.TENTATIVE):
             assert s.position == c
-    assert s.state is LOCKED and s.position == cells[-1]
+    if sb.cells >= 2 * track.n:  # room for n + k = 2n cells past the junction
+        assert s.state is LOCKED and s.position == cells[-1]
 
 
 def test_misread_then_reversal_counts_and_relocks() -> None:
