@@ -1,0 +1,83 @@
+"""AGV guide-path benchmark: lookup-table build (time, memory) and decode cost.
+
+Targets (issue 6): n = 20 table in <= 100 ms and <= 8 MiB; <= 1 us per bit.
+Memory is the tracemalloc peak of the build (numpy buffers included).
+"""
+
+from __future__ import annotations
+
+import time
+import tracemalloc
+from typing import Any
+
+import numpy as np
+
+from agv.decoder import SerialDecoder
+from agv.lfsr import Lfsr
+from agv.track import Segment, Track
+
+
+def _table_build(n: int) -> dict[str, float]:
+    lfsr = Lfsr.from_table(n)
+    best = float("inf")
+    peak = 0
+    for _ in range(3 if n <= 20 else 1):
+        track = Track(lfsr, 0.001, (Segment("A", 0, lfsr.period + n - 1, 0),))
+        tracemalloc.start()
+        t0 = time.perf_counter()
+        table = track.lookup_table  # includes generating the code
+        best = min(best, time.perf_counter() - t0)
+        peak = max(peak, tracemalloc.get_traced_memory()[1])
+        tracemalloc.stop()
+    return {"build_ms": round(best * 1e3, 2), "peak_mib": round(peak / 2**20, 2),
+            "table_mib": round(table.nbytes / 2**20, 2)}
+
+
+def _decode_costs() -> dict[str, float]:
+    lfsr = Lfsr.from_table(14)
+    track = Track(lfsr, 0.01, (Segment("A", 0, lfsr.period + 13, 0),))
+    _ = track.lookup_table
+    bits = track.code.astype(np.int64)
+    dirs = np.ones(len(bits), dtype=np.int64)
+    blist, dlist = bits.tolist(), dirs.tolist()
+    dec = SerialDecoder(track)
+    t0 = time.perf_counter()
+    for b, d in zip(blist, dlist):
+        dec.clock_bit(b, d)
+    per_bit_stream = (time.perf_counter() - t0) / len(blist)
+    # samples: 8 per cell, sync edge at mid-cell
+    per_cell = 8
+    x = (np.arange(len(bits) * per_cell) + 0.5) / per_cell
+    sync = (np.floor(x + 0.5) % 2).astype(np.int64)
+    code = bits[np.floor(x).astype(np.int64)]
+    slist, clist = sync.tolist(), code.tolist()
+    dec = SerialDecoder(track)
+    t0 = time.perf_counter()
+    for s, c in zip(slist, clist):
+        dec.feed(s, c, 1)
+    per_sample_stream = (time.perf_counter() - t0) / len(slist)
+    dec = SerialDecoder(track)
+    t0 = time.perf_counter()
+    dec.clock_bits(bits, dirs)
+    per_bit_batch = (time.perf_counter() - t0) / len(bits)
+    dec = SerialDecoder(track)
+    t0 = time.perf_counter()
+    states, _ = dec.feed_many(sync, code, 1)
+    per_sample_batch = (time.perf_counter() - t0) / len(sync)
+    assert states[-1] == 3  # LOCKED: the figures are for a decoder doing real work
+    return {"stream_us_per_bit": round(per_bit_stream * 1e6, 3),
+            "stream_us_per_sample": round(per_sample_stream * 1e6, 3),
+            "batch_us_per_bit": round(per_bit_batch * 1e6, 3),
+            "batch_us_per_sample": round(per_sample_batch * 1e6, 3),
+            "samples_per_cell": per_cell}
+
+
+def run() -> dict[str, Any]:
+    out: dict[str, Any] = {f"table_n{n}": _table_build(n) for n in (14, 20, 24)}
+    out["decode_n14"] = _decode_costs()
+    t20 = out["table_n20"]
+    out["targets"] = {"n20_build_le_100ms": t20["build_ms"] <= 100,
+                      "n20_peak_le_8mib": t20["peak_mib"] <= 8,
+                      "stream_le_1us_per_bit": out["decode_n14"]["stream_us_per_bit"] <= 1,
+                      "batch_le_1us_per_bit": out["decode_n14"]["batch_us_per_bit"] <= 1}
+    return out
