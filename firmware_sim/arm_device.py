@@ -113,6 +113,10 @@ class ArmDevice:
         self._pos_limit_rad = _POS.raw_max * math.tau / arm.counts_per_rev
         self.steps = 0
 
+    @property
+    def state(self) -> NodeState:
+        return self.drive.state
+
     def on_frame(self, arbitration_id: int, data: bytes, now_s: float) -> bool:
         return self.drive.on_frame(arbitration_id, data, now_s)
 

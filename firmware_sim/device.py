@@ -31,6 +31,11 @@ class Device(Protocol):
     name: str
     rx_ids: frozenset[int]
 
+    @property
+    def state(self) -> int:
+        """The node state (a DBC NodeState), as the heartbeat reports it."""
+        ...
+
     def on_frame(self, arbitration_id: int, data: bytes, now_s: float) -> bool:
         """Take one received frame; True if it was a fresh (E2E-valid) cyclic command."""
         ...

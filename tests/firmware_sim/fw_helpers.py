@@ -40,3 +40,52 @@ def reseal(data: bytes, frame_name: str) -> bytes:
     body = bytearray(data)
     body[0] = e2e_crc(body, frame_spec(frame_name).data_ids[body[1] & 0x0F])
     return bytes(body)
+
+
+class Client:
+    """A raw host on a frame transport (python-can bus): send frames, collect decoded ones."""
+
+    def __init__(self, bus: "can.BusABC") -> None:  # noqa: F821 - python-can only in tests
+        self.bus = bus
+        self.host = Host()
+
+    def send(self, frame: tuple[int, bytes]) -> None:
+        import can
+        self.bus.send(can.Message(arbitration_id=frame[0], data=frame[1], is_extended_id=False))
+
+    def collect(self, duration_s: float) -> list[tuple[float, int, bytes]]:
+        """All frames received for ``duration_s``: (monotonic time, id, data)."""
+        import time
+        out = []
+        end = time.monotonic() + duration_s
+        while (left := end - time.monotonic()) > 0:
+            msg = self.bus.recv(left)
+            if msg is not None:
+                out.append((time.monotonic(), msg.arbitration_id, bytes(msg.data)))
+        return out
+
+    def wait_for(self, frame_id: int, timeout_s: float = 5.0,
+                 pred: "object" = None) -> bytes:
+        """The first frame with ``frame_id`` (and ``pred(data)`` true) within the time-out."""
+        import time
+        end = time.monotonic() + timeout_s
+        while (left := end - time.monotonic()) > 0:
+            msg = self.bus.recv(left)
+            if msg is not None and msg.arbitration_id == frame_id and (
+                    pred is None or pred(bytes(msg.data))):  # type: ignore[operator]
+                return bytes(msg.data)
+        raise AssertionError(f"no frame 0x{frame_id:03X} within {timeout_s} s")
+
+    def states(self, timeout_s: float = 5.0) -> dict[int, bytes]:
+        """The next complete set of JOINT1..3_STATE frames (ids 0x111..0x113)."""
+        import time
+        got: dict[int, bytes] = {}
+        end = time.monotonic() + timeout_s
+        while len(got) < 3:
+            left = end - time.monotonic()
+            msg = self.bus.recv(max(left, 0.0)) if left > 0 else None
+            if msg is None:
+                raise AssertionError(f"incomplete joint states within {timeout_s} s: {got}")
+            if 0x111 <= msg.arbitration_id <= 0x113:
+                got[msg.arbitration_id] = bytes(msg.data)
+        return got
