@@ -17,6 +17,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from hal.adapter import Adapter
 from hal.clock import Clock, PacedClock, SteppedClock
 from hal.log import LogWriter, export_csv
@@ -46,7 +48,7 @@ class SessionResult:
     timing: dict[str, Any]
     summary: dict[str, Any]
     realtime: list[RtItem]
-    rows: int
+    arrays: dict[str, np.ndarray] = field(repr=False)
 
 
 @contextmanager
@@ -116,4 +118,4 @@ def run_session(spec: RunSpec, controller: Any, adapter: Adapter, config: Any = 
             })
         if spec.csv_path is not None:
             export_csv(arrays | adapter.derive(arrays), spec.csv_path)
-    return SessionResult(result, timing, summary, items, len(arrays["cycle"]))
+    return SessionResult(result, timing, summary, items, arrays | adapter.derive(arrays))

@@ -34,7 +34,8 @@ BACKENDS: dict[str, str] = {
 }
 
 GENERIC_GRAMMAR = ("SCHEME://TARGET[?KEY=VALUE[&KEY=VALUE...]] with SCHEME one of "
-                   + ", ".join(sorted(BACKENDS)))
+                   + ", ".join(sorted(BACKENDS))
+                   + " (e.g. sim://tomei3?payload_kg=0&seed=1, socketcan://vcan0)")
 
 
 @dataclass(frozen=True)
@@ -50,8 +51,7 @@ class ParsedUrl:
 def split_url(url: str) -> ParsedUrl:
     """Split ``url``; raise HalConfigError if it does not follow the generic grammar."""
     if not isinstance(url, str) or "://" not in url:
-        raise HalConfigError(f"backend URL {url!r} is malformed: expected {GENERIC_GRAMMAR}, "
-                             "for example sim://tomei3?payload_kg=0&seed=1")
+        raise HalConfigError(f"backend URL {url!r} is malformed: expected {GENERIC_GRAMMAR}")
     parts = urlsplit(url)
     scheme = parts.scheme.lower()
     if scheme not in BACKENDS:
@@ -68,7 +68,8 @@ def split_url(url: str) -> ParsedUrl:
     seen: set[str] = set()
     for key, _ in pairs:
         if key in seen:
-            raise HalConfigError(f"backend URL {url!r}: option {key!r} is given twice")
+            raise HalConfigError(f"backend URL {url!r}: option {key!r} is given twice; "
+                                 f"expected {GENERIC_GRAMMAR}")
         seen.add(key)
     return ParsedUrl(url, scheme, parts.netloc + parts.path, tuple(pairs))
 

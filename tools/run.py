@@ -99,6 +99,9 @@ def run(args: argparse.Namespace) -> int:
     controller = make_regulator(args.controller, config,
                                 true_payload_kg=config.robot.payload_kg if true_payload is None
                                 else true_payload)
+    if args.duration < 0:
+        raise ValueError(f"--duration {args.duration:g}: must be > 0 s, or 0 to run until "
+                         "Ctrl-C")
     loop = LoopSettings(args.period or config.simulation.period_s,
                         args.duration if args.duration > 0 else None,
                         args.max_stale, args.late_us * 1e-6)

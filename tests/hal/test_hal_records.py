@@ -1,0 +1,51 @@
+"""Records crossing the HAL: frozen, validated, errors naming the field."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+from hal.errors import HalConfigError
+from hal.records import Command, Measurement, PlantShape
+
+
+def test_records_are_frozen() -> None:
+    m = Measurement(0.0, (0.0,), (0.0,))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        m.stamp_s = 1.0  # type: ignore[misc]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        Command((1.0,)).torque_nm = (2.0,)  # type: ignore[misc]
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(stamp_s=math.nan, position_rad=(0.0,), velocity_rad_s=(0.0,)), "stamp_s"),
+    (dict(stamp_s=0.0, position_rad=(0.0, 1.0), velocity_rad_s=(0.0,)), "velocity_rad_s"),
+    (dict(stamp_s=0.0, position_rad=(math.inf,), velocity_rad_s=(0.0,)), r"position_rad\[0\]"),
+    (dict(stamp_s=0.0, position_rad=(), velocity_rad_s=(), head_signal=(0.5,) * 3), "four|4"),
+    (dict(stamp_s=0.0, position_rad=(), velocity_rad_s=(), head_signal=(0, 0, 1.5, 0)),
+     r"head_signal\[2\]"),
+])
+def test_measurement_validation_names_the_field(kwargs: dict, match: str) -> None:
+    with pytest.raises(HalConfigError, match=match):
+        Measurement(**kwargs)
+
+
+def test_agv_measurement_has_room_for_four_heads() -> None:
+    m = Measurement(1.0, (), (), head_signal=(0.0, 1.0, 0.25, 0.75))
+    assert m.head_signal[2] == 0.25 and m.stale_copy().fresh is False
+    assert m.stale_copy().head_signal == m.head_signal
+
+
+def test_command_validation_and_shapes() -> None:
+    with pytest.raises(ValueError, match=r"torque_nm\[1\]"):
+        Command((0.0, math.nan))
+    with pytest.raises(HalConfigError, match=r"wheel_velocity_rad_s\[0\]"):
+        Command((), (math.inf, 0.0))
+    agv = PlantShape(n_joints=0, n_heads=4, n_wheels=2)
+    assert agv.zero_command() == Command((), (0.0, 0.0)) and agv.zero_command().is_zero
+    agv.check_command(Command((), (1.0, -1.0)))
+    with pytest.raises(HalConfigError, match="2 wheels"):
+        agv.check_command(Command((), (1.0,)))
+    assert not Command((0.0, 1.0)).is_zero

@@ -1,0 +1,206 @@
+"""The fixed-rate loop: equivalence with the case study, determinism, stale handling,
+faults, overrun policy, re-activation, and a short paced run."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from control.casestudy import SCENARIOS, run_scenario
+from control.config import load_config
+from control.factory import make_regulator
+from hal.adapter import ArmAdapter
+from hal.backend import State
+from hal.clock import SteppedClock
+from hal.errors import HalConnectionError
+from hal.loop import ControlLoop, LoopSettings, Outcome, StopFlag
+from hal.realtime import NONE
+from hal.session import RunSpec, SessionResult, run_session
+from hal.url import open_backend
+
+CONFIG = load_config()
+Q0 = CONFIG.controller.setpoint_rad
+H = CONFIG.simulation.period_s
+
+
+def _adapter() -> ArmAdapter:
+    return ArmAdapter(Q0, CONFIG.robot.params.link_lengths_m)
+
+
+def _run(url: str, controller: str = "apd", duration_s: float = 1.0, *,
+         max_stale: int = 10, ctrl: Any = None, **spec: Any) -> SessionResult:
+    c = ctrl if ctrl is not None else make_regulator(controller, CONFIG)
+    loop = LoopSettings(H, duration_s, max_stale_cycles=max_stale)
+    return run_session(RunSpec(url, loop, **spec), c, _adapter(), CONFIG)
+
+
+def test_stepped_run_equals_the_case_study_fig4() -> None:
+    fig4 = next(s for s in SCENARIOS if s.name == "fig4")
+    ref, err = run_scenario(CONFIG, fig4, "apd", 2.0)
+    r = _run("sim://tomei3?payload_kg=0&initial_error_mm=412", "apd", 2.0)
+    a = r.arrays
+    assert r.loop.outcome is Outcome.COMPLETED and len(a["t_s"]) == len(ref.t_s) == 2001
+    np.testing.assert_allclose(a["t_s"], ref.t_s, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a["q_rad"], ref.q_rad, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a["torque_nm"], ref.torque_nm, rtol=1e-9, atol=1e-9)
+    assert a["error_mm"][-1] == pytest.approx(err[-1], abs=1e-9)
+    assert a["payload_estimate_kg"][-1] == pytest.approx(ref.payload_estimate_kg[-1], abs=1e-9)
+    assert r.summary["final_error_mm"] == pytest.approx(err[-1], abs=1e-9)
+
+
+def test_stepped_runs_are_deterministic() -> None:
+    url = "sim://tomei3?initial_error_mm=24&noise_rad=1e-4&noise_rad_s=1e-3&seed=11"
+    a, b = _run(url, "pid_g", 0.3).arrays, _run(url, "pid_g", 0.3).arrays
+    for key in ("q_rad", "qd_rad_s", "torque_nm", "t_s"):
+        np.testing.assert_array_equal(a[key], b[key])
+    c = _run(url.replace("seed=11", "seed=12"), "pid_g", 0.3).arrays
+    assert not np.array_equal(a["q_rad"], c["q_rad"])
+
+
+def test_stale_measurements_freeze_the_adaptation_and_hold_the_command() -> None:
+    r = _run("sim://tomei3?payload_kg=0&initial_error_mm=412&stale_at_s=0.2&stale_cycles=5",
+             "apd", 0.4)
+    a = r.arrays
+    assert r.loop.outcome is Outcome.COMPLETED and r.loop.stale_cycles == 5
+    stale = np.flatnonzero(~a["fresh"])
+    assert list(stale) == list(range(stale[0], stale[0] + 5))
+    first, before = stale[0], stale[0] - 1
+    # the estimate logged on the first stale row is the one after the last update; frozen
+    # from there through the stale cycles, moving again once samples are fresh
+    est = a["payload_estimate_kg"]
+    assert np.all(est[first:first + 5] == est[first])
+    assert est[first + 6] != est[first + 5]
+    assert np.all(a["torque_nm"][first:first + 5] == a["torque_nm"][before])
+
+
+def test_too_many_stale_cycles_stop_the_loop_with_zero_torque() -> None:
+    r = _run("sim://tomei3?initial_error_mm=24&stale_at_s=0.1", "apd", 1.0, max_stale=7)
+    assert r.loop.outcome is Outcome.STALE
+    assert "7 consecutive stale" in r.loop.message
+    assert r.loop.zero_written and r.loop.last_command is not None
+    assert r.loop.last_command.is_zero
+    assert int(np.count_nonzero(~r.arrays["fresh"])) == 6  # the 7th ends the run
+
+
+def test_a_backend_fault_stops_the_run_and_makes_the_output_safe() -> None:
+    r = _run("sim://tomei3?initial_error_mm=24&fail_at_s=0.05", "apd", 1.0)
+    assert r.loop.outcome is Outcome.FAULT
+    assert isinstance(r.loop.error, HalConnectionError)
+    assert "injected link loss" in r.loop.message
+    assert len(r.arrays["t_s"]) == 50
+
+
+class _Exploding:
+    """A controller that raises at its n-th step (any bug in update must be safe)."""
+
+    def __init__(self, inner: Any, at: int) -> None:
+        self.inner, self.at, self.calls = inner, at, 0
+
+    def initial_state(self, m: Any) -> Any:
+        return self.inner.initial_state(m)
+
+    def step(self, state: Any, m: Any, dt: float) -> Any:
+        self.calls += 1
+        if self.calls == self.at:
+            raise ZeroDivisionError("controller bug")
+        return self.inner.step(state, m, dt)
+
+
+def test_a_controller_exception_writes_zero_and_deactivates() -> None:
+    clock = SteppedClock()
+    b = open_backend("sim://tomei3?initial_error_mm=412", clock)
+    with b:
+        loop = ControlLoop(b, _Exploding(make_regulator("apd", CONFIG), 20), _adapter(),
+                           clock, LoopSettings(H, 1.0))
+        r = loop.run()
+        assert r.outcome is Outcome.FAULT and isinstance(r.error, ZeroDivisionError)
+        assert r.zero_written and b.state is State.INACTIVE
+        assert b.plant is not None and b.plant.torque_nm == (0.0, 0.0, 0.0)
+        assert b.plant.brake_engaged
+
+
+class _Recording:
+    """Records the dt it is given; on cycle ``slow_at`` makes time pass (an overrun)."""
+
+    def __init__(self, inner: Any, clock: SteppedClock, slow_at: int = -1,
+                 slow_s: float = 0.0, stop: StopFlag | None = None, stop_at: int = -1) -> None:
+        self.inner, self.clock, self.slow_at, self.slow_s = inner, clock, slow_at, slow_s
+        self.stop, self.stop_at = stop, stop_at
+        self.dts: list[float] = []
+
+    def initial_state(self, m: Any) -> Any:
+        return self.inner.initial_state(m)
+
+    def step(self, state: Any, m: Any, dt: float) -> Any:
+        self.dts.append(dt)
+        if len(self.dts) == self.slow_at:
+            self.clock.sleep_until(self.clock.now() + self.slow_s)
+        if len(self.dts) == self.stop_at and self.stop is not None:
+            self.stop.outcome, self.stop.message = Outcome.SIGTERM, "test stop"
+        return self.inner.step(state, m, dt)
+
+
+def test_overrun_is_counted_and_missed_deadlines_are_skipped() -> None:
+    clock = SteppedClock()
+    b = open_backend("sim://tomei3", clock)
+    ctrl = _Recording(make_regulator("pd", CONFIG), clock, slow_at=4, slow_s=2.5 * H)
+    with b:
+        loop = ControlLoop(b, ctrl, _adapter(), clock, LoopSettings(H, 10 * H))
+        r = loop.run()
+    a = loop.recorder.arrays()
+    assert r.outcome is Outcome.COMPLETED
+    # cycle 3 ends at 5.5 h: deadline 4 is skipped, deadline 5 runs at once, 0.5 h late
+    assert (r.overruns, r.skipped_deadlines) == (1, 1)
+    assert list(a["cycle"]) == [0, 1, 2, 3, 5, 6, 7, 8, 9, 10]
+    assert a["lateness_s"][4] == pytest.approx(0.5 * H)
+    assert np.all(a["lateness_s"][[0, 1, 2, 3, 5, 6]] == 0.0)
+    assert ctrl.dts[0] == H and ctrl.dts[4] == pytest.approx(2.5 * H)
+    assert ctrl.dts[1:4] == pytest.approx([H] * 3)
+
+
+def test_stop_request_ends_with_zero_torque() -> None:
+    clock = SteppedClock()
+    stop = StopFlag()
+    b = open_backend("sim://tomei3?initial_error_mm=24", clock)
+    with b:
+        ctrl = _Recording(make_regulator("apd", CONFIG), clock, stop=stop, stop_at=30)
+        r = ControlLoop(b, ctrl, _adapter(), clock, LoopSettings(H, None), stop=stop).run()
+    assert r.outcome is Outcome.SIGTERM and r.cycles == 30 and r.zero_written
+
+
+def test_reactivation_reseeds_from_the_measured_state() -> None:
+    clock = SteppedClock()
+    b = open_backend("sim://tomei3?payload_kg=0&initial_error_mm=412", clock)
+    ctrl = make_regulator("apd", CONFIG)
+    with b:
+        first = ControlLoop(b, ctrl, _adapter(), clock, LoopSettings(H, 0.5))
+        assert first.run().outcome is Outcome.COMPLETED
+        est1 = first.recorder.arrays()["payload_estimate_kg"]
+        assert est1[-1] != CONFIG.controller.nominal_payload_kg
+        clock.sleep_until(clock.now() + 0.1)  # brake holds the arm meanwhile
+        m = b.read()
+        second = ControlLoop(b, ctrl, _adapter(), clock, LoopSettings(H, 0.1))
+        assert second.run().outcome is Outcome.COMPLETED
+    a = second.recorder.arrays()
+    assert a["payload_estimate_kg"][0] == CONFIG.controller.nominal_payload_kg
+    expected, _ = ctrl.step(ctrl.initial_state(_adapter().to_controller(m)),
+                            _adapter().to_controller(m), H)
+    np.testing.assert_allclose(a["q_rad"][0], m.position_rad, rtol=0, atol=0)
+    np.testing.assert_allclose(a["torque_nm"][0], expected.torque_nm, rtol=0, atol=0)
+
+
+def test_a_short_paced_run_completes_with_its_statistics() -> None:
+    r = _run("sim://tomei3?payload_kg=0&initial_error_mm=24", "apd", 1.0, stepped=False,
+             realtime=NONE)
+    t = r.timing
+    assert r.loop.outcome is Outcome.COMPLETED
+    assert t["cycles"] + t["skipped_deadlines"] == 1001
+    lat = t["lateness_us"]
+    assert 0.0 <= lat["p50"] <= lat["p99"] <= lat["p99.9"] <= lat["max"]
+    assert t["update_us"]["mean"] > 0.0 and t["read_us"]["mean"] > 0.0
+    assert np.median(r.arrays["period_s"][1:]) == pytest.approx(H, rel=0.1)
+    # real time: the run took about its duration (deadlines are absolute)
+    assert r.arrays["deadline_s"][-1] == pytest.approx(1.0, abs=1e-9)
+    assert r.arrays["t_s"][-1] == pytest.approx(1.0, abs=0.05)
