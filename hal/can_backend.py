@@ -1,0 +1,412 @@
+"""``socketcan://``, ``virtual://``, ``slcan://`` - the 3-joint arm drive on a CAN bus.
+
+The URL grammar is in ``hal.can_settings`` (``GRAMMAR``); frames are those of
+docs/wire-protocol.md (``hal.wire``). Only this module and ``hal.can_link`` import ``can``.
+
+Lifecycle (``hal.backend``):
+
+- ``configure()`` opens the bus (and the candump log), sends a host heartbeat, optionally
+  waits ``heartbeat_ms`` for the drive's heartbeat, and polls until the first complete joint
+  state arrives (CanLinkError NO_HEARTBEAT / RX_FAILED if the drive does not answer).
+- ``activate()`` sends CONTROL ARM then ENABLE to ARM_DRIVE (10 ms apart, the frame's minimum
+  gap). If the drive reports a latched fault (ARM_FAULT, Active = 1), activation is refused
+  (DEVICE_FAULT): a latched fault is cleared deliberately (CONTROL CLEAR_FAULT), not by a run.
+- ``deactivate()`` sends zero torque, then CONTROL DISABLE. ``close()`` does the same if the
+  drive may still be enabled, shuts the bus and flushes the log.
+
+One cycle (the loop calls ``read()`` then ``write()``):
+
+- ``write(command)`` saturates the torques to the wire range (counted as ``torque_saturated``:
+  the transient of a large step is clipped at +-3276.7 N m, not refused), encodes TORQUE_CMD
+  with the next alive counter and sends it at once (never waits for room: a full transmit
+  queue is the fault TX_BUFFER_FULL).
+- ``read()`` collects frames until each joint has one, or until the per-cycle deadline
+  (``cycle_deadline_ms`` after the call), never waiting on one reply; then drains what is
+  queued, so the newest frame per joint wins. Each JOINTn_STATE goes through its own
+  ``E2EReceiver``: fresh statuses (INITIAL, OK, OK_SOME_LOST) give that joint's sample;
+  CRC/length errors, repeated and out-of-sequence counters are rejected and counted. The
+  measurement is fresh only if all three joints have a fresh sample this cycle; otherwise it
+  is the last one with ``fresh`` False (the loop freezes the controller and, after
+  ``max_stale_cycles``, stops). If nothing was sent since the previous read (the first
+  cycle, or reads while INACTIVE), ``read()`` first re-sends the held command (zero torque
+  unless ACTIVE), so a drive that answers each command (lockstep) has something to answer.
+- Stamps are the backend clock's ``now()`` when our own receive loop got the frame (with
+  the paced clock that is ``time.monotonic()``); python-can's wall-clock stamps only go to
+  the log.
+
+Faults (``hal.can_faults``): error frames (ERROR_FRAME, or BUS_OFF when the bus-off bit is
+set), the bus-off state, send failures (TX_BUFFER_FULL, TX_FAILED), receive failures
+(RX_FAILED), ARM_FAULT with Active = 1 while active (DEVICE_FAULT, with the fault code's
+name), a heartbeat in FAULT or ESTOP while active (DEVICE_STATE). Before raising, the backend
+commands zero torque and DISABLE (best effort) and flushes the log.
+
+Counters: ``counters()`` returns frames sent/received, fresh/crc/repeated/wrong-sequence/
+missing/lost joint states, stale reads, polls, saturated commands, unknown frames.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from hal.backend import Backend, State
+from hal.can_faults import CanFaultError, FaultKind, can_error
+from hal.can_link import CanLink
+from hal.can_settings import GRAMMAR, CanSettings, parse_can_url
+from hal.clock import Clock
+from hal.errors import HalError
+from hal.records import Command, Measurement, PlantShape
+from hal.url import ParsedUrl
+from hal.wire import (
+    ARM_FAULT_ID,
+    ARM_HEARTBEAT_ID,
+    CONTROL_ID,
+    FRESH,
+    HOST_HEARTBEAT_ID,
+    JOINT_STATE_IDS,
+    TORQUE_CMD_ID,
+    ControlRequest,
+    ControlTarget,
+    E2EReceiver,
+    E2EStatus,
+    FaultCode,
+    NodeState,
+    decode_fault,
+    decode_heartbeat,
+    decode_joint_state,
+    encode_control,
+    encode_heartbeat,
+    encode_torque_command,
+    frame_spec,
+    next_counter,
+    saturate_torques_nm,
+)
+
+N_JOINTS = 3
+CONTROL_GAP_S = frame_spec("CONTROL").min_gap_ms * 1e-3
+HOST_HEARTBEAT_PERIOD_S = frame_spec("HOST_HEARTBEAT").cycle_ms * 1e-3
+FIRST_SAMPLE_TIMEOUT_S = 2.0
+_JOINT_OF_ID = {fid: j for j, fid in enumerate(JOINT_STATE_IDS)}
+_OWN_IDS = frozenset({TORQUE_CMD_ID, CONTROL_ID, HOST_HEARTBEAT_ID})
+_BAD_STATES = frozenset({NodeState.FAULT, NodeState.ESTOP})
+
+
+@dataclass
+class CanCounters:
+    """Frame counts of one backend since configure() (joint-state E2E totals are added)."""
+
+    frames_sent: int = 0
+    frames_received: int = 0
+    missing: int = 0            # joint states not received by a cycle's deadline
+    stale_reads: int = 0        # reads that returned the last measurement (fresh False)
+    polls: int = 0              # commands re-sent by read() (nothing sent since last read)
+    torque_saturated: int = 0   # commands clipped to the wire's torque range
+    drive_torque_limited: int = 0  # fresh samples with a TorqueLimited bit set by the drive
+    unknown_frames: int = 0     # frames with an ID this backend does not expect
+    bad_system_frames: int = 0  # heartbeat/fault frames failing their E2E check
+    heartbeats: int = 0         # valid ARM_HEARTBEAT frames
+
+
+class CanBackend(Backend):
+    """The arm drive on a CAN bus (see the module docstring)."""
+
+    GRAMMAR = GRAMMAR
+
+    @classmethod
+    def parse_url(cls, parsed: ParsedUrl) -> CanSettings:
+        return parse_can_url(parsed)
+
+    def __init__(self, settings: CanSettings, clock: Clock, config: Any = None) -> None:
+        super().__init__(PlantShape(n_joints=N_JOINTS), settings.description)
+        self.settings = settings
+        self.clock = clock
+        self.config = config
+        self._deadline_s = settings.deadline_s(clock.paced)
+        self._link: CanLink | None = None
+        self._new_receivers()
+        self._reset_session()
+
+    def _new_receivers(self) -> None:
+        mdc = self.settings.max_delta_counter
+        self._rx = tuple(E2EReceiver.for_frame(fid, mdc) for fid in JOINT_STATE_IDS)
+        self._rx_fault = E2EReceiver.for_frame(ARM_FAULT_ID, 14)
+        self._rx_heartbeat = E2EReceiver.for_frame(ARM_HEARTBEAT_ID, 14)
+
+    def _reset_session(self) -> None:
+        self.stats = CanCounters()
+        self._tx_torque = self._tx_control = self._tx_heartbeat = 0
+        self._held: tuple[float, ...] = (0.0,) * N_JOINTS
+        self._sent_since_read = False
+        self._enabled = False
+        self._last: Measurement | None = None
+        self._sequence = 0
+        self._t_control = -1.0
+        self._t_heartbeat = -1.0
+        self.device_state: NodeState | None = None
+        self.device_fault: FaultCode | None = None
+        self.torque_limited = False
+
+    # --- public diagnostics ------------------------------------------------------------
+    def counters(self) -> dict[str, int]:
+        """Frame counters for the run summary (joint-state E2E totals over the 3 joints)."""
+        out = asdict(self.stats)
+        for name in ("initial", "ok", "ok_some_lost", "repeated", "wrong_sequence", "error",
+                     "lost_frames"):
+            out[f"state_{name}"] = sum(getattr(rx.counts, name) for rx in self._rx)
+        out["state_crc_error"] = out.pop("state_error")
+        return out
+
+    # --- lifecycle hooks ---------------------------------------------------------------
+    def _on_configure(self) -> None:
+        self._new_receivers()
+        self._reset_session()
+        self._link = CanLink(self.settings, self.description)
+        self._link.open()
+        try:
+            self._send_heartbeat(NodeState.IDLE)
+            if self.settings.heartbeat_s > 0.0:
+                self._wait_for_heartbeat(self.settings.heartbeat_s)
+            self._first_sample()
+        except BaseException:
+            self._link.close()
+            self._link = None
+            raise
+
+    def _on_activate(self) -> None:
+        if self.device_fault is not None:
+            raise CanFaultError(self.description, FaultKind.DEVICE_FAULT,
+                                f"the drive reports {self.device_fault.name} latched; clear it "
+                                "on the drive (CONTROL CLEAR_FAULT) before activating")
+        self._held = (0.0,) * N_JOINTS
+        self._enabled = True  # from here on the drive may be powered: always make it safe
+        self._send_control(ControlRequest.ARM)
+        self._send_control(ControlRequest.ENABLE)
+        self._send_heartbeat(NodeState.ACTIVE)
+
+    def _on_deactivate(self) -> None:
+        self._safe_output()
+
+    def _on_close(self) -> None:
+        link = self._link
+        if link is None:
+            return
+        try:
+            if self._enabled:
+                self._safe_output(quiet=True)
+        finally:
+            self._link = None
+            link.close()
+
+    # --- I/O -----------------------------------------------------------------------------
+    def _write(self, command: Command) -> None:
+        torques = command.torque_nm
+        clipped = saturate_torques_nm(torques)
+        if clipped != torques:
+            self.stats.torque_saturated += 1
+            self.torque_limited = True
+        self._guard(lambda: self._send_torque(clipped))
+
+    def _read(self) -> Measurement:
+        return self._guard_read()
+
+    # --- the receive cycle ----------------------------------------------------------------
+    def _guard_read(self) -> Measurement:
+        try:
+            if not self._sent_since_read:
+                self.stats.polls += 1
+                self._send_torque(self._held if self.state is State.ACTIVE
+                                  else (0.0,) * N_JOINTS)
+            self._sent_since_read = False
+            now = time.monotonic()
+            if now - self._t_heartbeat >= HOST_HEARTBEAT_PERIOD_S:
+                self._send_heartbeat(NodeState.ACTIVE if self.state is State.ACTIVE
+                                     else NodeState.IDLE)
+            return self._collect(self._deadline_s)
+        except HalError:
+            self._safe_output(quiet=True)
+            raise
+
+    def _collect(self, wait_s: float) -> Measurement:
+        link = self._link
+        assert link is not None
+        link.check_bus_state()
+        monotonic, now = time.monotonic, self.clock.now
+        deadline = monotonic() + wait_s
+        samples: list[Any] = [None] * N_JOINTS
+        seen = [False] * N_JOINTS
+        n_seen = 0
+        stamp = 0.0
+        fault: HalError | None = None
+        timeout = 0.0
+        while True:
+            msg = link.recv(timeout)
+            if msg is None:
+                if n_seen == N_JOINTS:
+                    break
+                timeout = deadline - monotonic()
+                if timeout <= 0.0:
+                    break
+                continue
+            t = now()
+            self.stats.frames_received += 1
+            j = _JOINT_OF_ID.get(msg.arbitration_id)
+            if j is not None and not msg.is_error_frame and not msg.is_remote_frame:
+                if not seen[j]:
+                    seen[j] = True
+                    n_seen += 1
+                if self._rx[j].check(msg.data) in FRESH:
+                    samples[j] = decode_joint_state(msg.data, j + 1, self.settings.counts_per_rev)
+                    stamp = t
+            else:
+                fault = fault or self._system_frame(msg)
+            timeout = 0.0 if n_seen == N_JOINTS else max(0.0, deadline - monotonic())
+        self.stats.missing += N_JOINTS - n_seen
+        if fault is not None:
+            raise fault
+        return self._measurement(samples, stamp)
+
+    def _measurement(self, samples: list[Any], stamp: float) -> Measurement:
+        if None in samples:
+            if self._last is None:
+                raise _NoSample()
+            self.stats.stale_reads += 1
+            return self._last.stale_copy()
+        active = self.state is State.ACTIVE
+        for s in samples:
+            if s.fault and active:
+                raise CanFaultError(self.description, FaultKind.DEVICE_FAULT,
+                                    f"JOINT{s.joint}_STATE reports the drive's Fault bit")
+        if any(s.torque_limited for s in samples):
+            self.stats.drive_torque_limited += 1
+        self._sequence += 1
+        self._last = Measurement(stamp, tuple(s.position_rad for s in samples),
+                                 tuple(s.velocity_rad_s for s in samples), (), True,
+                                 self._sequence)
+        return self._last
+
+    def _system_frame(self, msg: Any) -> HalError | None:
+        """Handle a non-joint frame; the fault it reports (raised after the cycle), or None."""
+        link = self._link
+        assert link is not None
+        link.check_error_frame(msg)
+        fid, data = msg.arbitration_id, bytes(msg.data)
+        if fid == ARM_FAULT_ID:
+            if self._rx_fault.check(data) not in FRESH | {E2EStatus.WRONG_SEQUENCE}:
+                self.stats.bad_system_frames += 1
+                return None
+            report = decode_fault(data, "ARM_DRIVE")
+            if not report.active:
+                self.device_fault = None
+                return None
+            self.device_fault = report.code
+            if self.state is not State.ACTIVE:
+                return None
+            where = f"joint {report.channel}" if report.channel else "the unit"
+            return can_error(self.description, FaultKind.DEVICE_FAULT,
+                             f"the drive reports {report.code.name} on {where}")
+        if fid == ARM_HEARTBEAT_ID:
+            if self._rx_heartbeat.check(data) not in FRESH | {E2EStatus.WRONG_SEQUENCE}:
+                self.stats.bad_system_frames += 1
+                return None
+            self.stats.heartbeats += 1
+            self.device_state = decode_heartbeat(data, "ARM_DRIVE").state
+            if self.state is State.ACTIVE and self.device_state in _BAD_STATES:
+                return can_error(self.description, FaultKind.DEVICE_STATE,
+                                 f"the drive's heartbeat says {self.device_state.name}")
+            return None
+        if fid not in _OWN_IDS:
+            self.stats.unknown_frames += 1
+        return None
+
+    # --- configure helpers -------------------------------------------------------------------
+    def _wait_for_heartbeat(self, limit_s: float) -> None:
+        end = time.monotonic() + limit_s
+        while self.stats.heartbeats == 0:
+            left = end - time.monotonic()
+            if left <= 0.0:
+                raise can_error(self.description, FaultKind.NO_HEARTBEAT,
+                                f"no ARM_HEARTBEAT (0x{ARM_HEARTBEAT_ID:03X}) within "
+                                f"heartbeat_ms={limit_s * 1e3:g}: is the drive on the bus?")
+            link = self._link
+            assert link is not None
+            msg = link.recv(min(left, 0.05))
+            if msg is not None:
+                self.stats.frames_received += 1
+                fault = self._system_frame(msg)
+                if fault is not None:
+                    raise fault
+
+    def _first_sample(self) -> None:
+        """Poll until one complete, fresh joint state arrives (the drive answers)."""
+        limit = max(FIRST_SAMPLE_TIMEOUT_S, self._deadline_s)
+        end = time.monotonic() + limit
+        wait = max(self._deadline_s, 0.01)
+        while True:
+            try:
+                self._send_torque((0.0,) * N_JOINTS)
+                self.stats.polls += 1
+                self._collect(wait)
+                self._sent_since_read = False
+                return
+            except _NoSample:
+                if time.monotonic() >= end:
+                    raise can_error(
+                        self.description, FaultKind.RX_FAILED,
+                        f"no complete joint state (JOINT1..3_STATE) within {limit:g} s of "
+                        "polling: is the drive on the bus and answering?") from None
+
+    # --- send helpers ------------------------------------------------------------------------
+    def _send_torque(self, torques: tuple[float, ...]) -> None:
+        link = self._link
+        assert link is not None
+        link.send(TORQUE_CMD_ID, encode_torque_command(torques, self._tx_torque))
+        self._tx_torque = next_counter(self._tx_torque)
+        self.stats.frames_sent += 1
+        self._held = torques
+        self._sent_since_read = True
+
+    def _send_control(self, request: ControlRequest) -> None:
+        link = self._link
+        assert link is not None
+        gap = self._t_control + CONTROL_GAP_S - time.monotonic()
+        if gap > 0.0:
+            time.sleep(gap)
+        link.send(CONTROL_ID, encode_control(request, ControlTarget.ARM_DRIVE, self._tx_control))
+        self._t_control = time.monotonic()
+        self._tx_control = next_counter(self._tx_control)
+        self.stats.frames_sent += 1
+
+    def _send_heartbeat(self, state: NodeState) -> None:
+        link = self._link
+        assert link is not None
+        link.send(HOST_HEARTBEAT_ID, encode_heartbeat("HOST", state, self._tx_heartbeat))
+        self._t_heartbeat = time.monotonic()
+        self._tx_heartbeat = next_counter(self._tx_heartbeat)
+        self.stats.frames_sent += 1
+
+    def _safe_output(self, quiet: bool = False) -> None:
+        """Zero torque, then DISABLE; with ``quiet`` a failing send is ignored (best effort)."""
+        if self._link is None or self._link.bus is None:
+            return
+        try:
+            self._send_torque((0.0,) * N_JOINTS)
+            self._send_control(ControlRequest.DISABLE)
+            self._enabled = False
+        except HalError:
+            if not quiet:
+                raise
+        finally:
+            if self._link.log is not None:
+                self._link.log.flush()
+
+    def _guard(self, send: Any) -> None:
+        try:
+            send()
+        except HalError:
+            self._safe_output(quiet=True)
+            raise
+
+
+class _NoSample(Exception):
+    """Internal: no complete joint state yet and no previous measurement to repeat."""
