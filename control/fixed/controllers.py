@@ -16,8 +16,14 @@ c2 = cos q2 and c23 = cos(q2 + q3) from the table:
     acc_i = g_i(c2, c23) [+ eB_i(c2, c23) m] - kp_i q~_i - kd_i v_i [- z_i]
     u_i   = clamp(rshift(acc_i, T), -lim_i, lim_i)
 
-with every product rounded half up into Q.T (``rshift``). The formats and the
-error of each term against the float law are derived in :mod:`control.fixed.bounds`.
+Every product is int32 x int32 -> int64, rounded half up into its target format:
+``(a * b + h) >> s`` with h = 2^(s-1) (h = 0 for s = 0), the rule of
+:mod:`control.fixed.qformat`. Overflow policy, as the firmware would have it:
+each 64-bit expression is bounded at construction from its operands' words
+(:class:`Term`, :func:`prove_sum`), so its overflow is impossible and is not
+re-checked per step; a configuration for which a bound fails is rejected. Every
+narrowing to an int32 (q~, q2 + q3, x~, s, y, e_B, m^, u) and every state
+accumulator (z, m^) can saturate, and is checked, saturated and counted.
 """
 
 from __future__ import annotations
@@ -25,8 +31,11 @@ from __future__ import annotations
 from typing import NamedTuple
 
 from control.fixed.derive import Constant, Derivation
-from control.fixed.qformat import (INT32_MAX, Saturations, add64, div_round, rshift, sat32,
-                                   sat64)
+from control.fixed.qformat import INT32_MAX, INT64_MAX, Saturations, sat32
+from control.fixed.settings import FixedConfigError
+
+_INT32_ABS = 1 << 31
+_PRODUCT = 1 << 62  # the largest |a b| of two int32 words
 
 
 class PDFixedState(NamedTuple):
@@ -43,36 +52,57 @@ class APDFixedState(NamedTuple):
     saturations: int
 
 
-class Gravity:
-    """g(q) = (0, b1 c2 + b2 c23, b2 c23) for two coefficients, into format Q.out (ints)."""
+class Term(NamedTuple):
+    """``(raw * x + half) >> shift``: a constant times an int32, rounded into a format."""
 
-    def __init__(self, b1: Constant, b2: Constant, cos_frac: int, out_frac: int) -> None:
-        self.b1, self.b2 = b1.raw, b2.raw
-        self.sh1 = b1.fmt.frac_bits + cos_frac - out_frac
-        self.sh2 = b2.fmt.frac_bits + cos_frac - out_frac
+    raw: int
+    shift: int
+    half: int
+    bound: int  # largest |result| for any int32 x
 
-    def __call__(self, c2: int, c23: int, sat: Saturations) -> tuple[int, int]:
-        t2 = rshift(self.b2 * c23, self.sh2, sat)
-        return add64(rshift(self.b1 * c2, self.sh1, sat), t2, sat), t2
+    @classmethod
+    def of(cls, name: str, raw: int, shift: int, other_abs: int = _INT32_ABS) -> Term:
+        if shift < 0:
+            raise FixedConfigError(
+                f"{name}: its product would need a left shift of {-shift} bit(s) into the "
+                "accumulator and could overflow 64 bits; lower [fixed] accumulator_frac_bits")
+        half = (1 << (shift - 1)) if shift else 0
+        return cls(raw, shift, half, (abs(raw) * other_abs + half) >> shift)
+
+
+def const_term(c: Constant, x_frac: int, out_frac: int) -> Term:
+    return Term.of(c.name, c.raw, c.fmt.frac_bits + x_frac - out_frac)
+
+
+def prove_sum(name: str, bounds: list[int]) -> None:
+    """Reject a configuration in which a sum of int64 terms could leave int64."""
+    if sum(bounds) > INT64_MAX:
+        raise FixedConfigError(f"{name}: the sum of its terms is only bounded by "
+                               f"{sum(bounds):.3e} > 2^63 - 1; lower [fixed] accumulator_frac_bits")
 
 
 class _Law:
-    """The parts every law shares: set point, PD gains, cosines, limiter."""
+    """The parts every law shares: set point, PD terms, cosines, gravity, limiter."""
 
     def __init__(self, d: Derivation, gravity: tuple[Constant, Constant] | None) -> None:
         self.derivation = d
-        t = d.fmt("accumulator").frac_bits
-        self.t = t
+        self.t = t = d.fmt("accumulator").frac_bits
+        self.half_t = 1 << (t - 1) if t else 0
         self.q0 = d.setpoint_counts
-        self.kp = tuple(d.c(f"kp[{i}]").raw for i in range(3))
-        self.kd = tuple(d.c(f"kd[{i}]").raw for i in range(3))
-        self.sh_kp = tuple(d.c(f"kp[{i}]").fmt.frac_bits - t for i in range(3))
         # kd is in torque units per velocity LSB: v enters as a plain integer
-        self.sh_kd = tuple(d.c(f"kd[{i}]").fmt.frac_bits - t for i in range(3))
+        self.kp = tuple(const_term(d.c(f"kp[{i}]"), 0, t) for i in range(3))
+        self.kd = tuple(const_term(d.c(f"kd[{i}]"), 0, t) for i in range(3))
         self.limits = d.torque_limit_units
         self.cos_table, self.phase = d.cos_table, d.phase
         cos_frac = d.fmt("cos").frac_bits
-        self.gravity = None if gravity is None else Gravity(*gravity, cos_frac, t)
+        self.g = None if gravity is None else tuple(const_term(b, cos_frac, t) for b in gravity)
+        self.bounds = [[k.bound, kd.bound] + ([] if self.g is None else [self.g[0].bound,
+                                                                        self.g[1].bound])
+                       for k, kd in zip(self.kp, self.kd)]
+
+    def _prove(self, extra: list[int]) -> None:
+        for i, b in enumerate(self.bounds):  # + half_t: the final rounding add
+            prove_sum(f"torque accumulator of joint {i + 1}", b + extra + [self.half_t])
 
     def _cosines(self, q: tuple[int, ...], sat: Saturations) -> tuple[int, int]:
         cos, phase = self.cos_table.cos, self.phase.phase
@@ -82,14 +112,22 @@ class _Law:
             sat: Saturations) -> tuple[list[int], list[int]]:
         """(q~ in counts, -kp q~ - kd v in Q.T) per joint."""
         e = [sat32(qi - q0, sat) for qi, q0 in zip(q, self.q0)]
-        acc = [-add64(rshift(kp * ei, skp, sat), rshift(kd * vi, skd, sat), sat)
-               for kp, kd, skp, skd, ei, vi in zip(self.kp, self.kd, self.sh_kp, self.sh_kd, e, v)]
+        acc = [-((kp.raw * ei + kp.half) >> kp.shift) - ((kd.raw * vi + kd.half) >> kd.shift)
+               for kp, kd, ei, vi in zip(self.kp, self.kd, e, v)]
         return e, acc
+
+    def _add_gravity(self, acc: list[int], c2: int, c23: int) -> None:
+        if self.g is not None:
+            g1, g2 = self.g
+            t2 = (g2.raw * c23 + g2.half) >> g2.shift
+            acc[1] += ((g1.raw * c2 + g1.half) >> g1.shift) + t2
+            acc[2] += t2
 
     def _limit(self, acc: list[int], sat: Saturations) -> tuple[tuple[int, ...], tuple[int, ...]]:
         u, flags = [], []
+        t, half = self.t, self.half_t
         for a, lim in zip(acc, self.limits):
-            x = sat32(rshift(a, self.t, sat), sat)
+            x = sat32((a + half) >> t, sat)
             if x > lim:
                 u.append(lim)
                 flags.append(1)
@@ -101,12 +139,6 @@ class _Law:
                 flags.append(0)
         return tuple(u), tuple(flags)
 
-    def _with_gravity(self, acc: list[int], c2: int, c23: int, sat: Saturations) -> None:
-        if self.gravity is not None:
-            g2, g3 = self.gravity(c2, c23, sat)
-            acc[1] = add64(acc[1], g2, sat)
-            acc[2] = add64(acc[2], g3, sat)
-
 
 class FixedPD(_Law):
     """u = g(q) - Kp q~ - Kd qd, eqs. (5)/(14); with ``at_setpoint`` g(q0), eq. (6)."""
@@ -114,13 +146,12 @@ class FixedPD(_Law):
     def __init__(self, d: Derivation, gravity: tuple[Constant, Constant],
                  at_setpoint: bool = False) -> None:
         super().__init__(d, gravity)
-        self.at_setpoint = at_setpoint
-        self._g_q0: tuple[int, int] | None = None
+        self._prove([])
+        self._g_q0: list[int] | None = None
         if at_setpoint:
             sat = Saturations()
-            c2, c23 = self._cosines(self.q0, sat)
-            assert self.gravity is not None
-            self._g_q0 = self.gravity(c2, c23, sat)
+            self._g_q0 = [0, 0, 0]
+            self._add_gravity(self._g_q0, *self._cosines(self.q0, sat))
 
     def initial_state(self) -> PDFixedState:
         return PDFixedState(0)
@@ -130,22 +161,26 @@ class FixedPD(_Law):
         sat = Saturations()
         _, acc = self._pd(q, v, sat)
         if self._g_q0 is not None:
-            acc[1] = add64(acc[1], self._g_q0[0], sat)
-            acc[2] = add64(acc[2], self._g_q0[1], sat)
+            acc = [a + g for a, g in zip(acc, self._g_q0)]
         else:
-            c2, c23 = self._cosines(q, sat)
-            self._with_gravity(acc, c2, c23, sat)
+            self._add_gravity(acc, *self._cosines(q, sat))
         u, flags = self._limit(acc, sat)
         return u, flags, PDFixedState(_count(state.saturations, sat))
 
 
 class FixedPID(_Law):
-    """u = [g(q)] - Kp q~ - Kd qd - z, z[k+1] = z[k] + Ki dt q~[k] unless it deepens a limit."""
+    """u = [g(q)] - Kp q~ - Kd qd - z, z[k+1] = z[k] + Ki dt q~[k] unless it deepens a limit.
+
+    z is clamped to +-(2^31 - 1) torque units (more than the int32 output can use).
+    """
 
     def __init__(self, d: Derivation, gravity: tuple[Constant, Constant] | None) -> None:
         super().__init__(d, gravity)
-        self.ki = tuple(d.c(f"ki_dt[{i}]").raw for i in range(3))
-        self.sh_ki = tuple(d.c(f"ki_dt[{i}]").fmt.frac_bits - self.t for i in range(3))
+        self.ki = tuple(const_term(d.c(f"ki_dt[{i}]"), 0, self.t) for i in range(3))
+        self.z_max = INT32_MAX << self.t
+        self._prove([self.z_max])
+        for i, ki in enumerate(self.ki):
+            prove_sum(f"integral of joint {i + 1}", [self.z_max, ki.bound])
 
     def initial_state(self) -> PIDFixedState:
         return PIDFixedState((0, 0, 0), 0)
@@ -154,15 +189,19 @@ class FixedPID(_Law):
              ) -> tuple[tuple[int, ...], tuple[int, ...], PIDFixedState]:
         sat = Saturations()
         e, acc = self._pd(q, v, sat)
-        acc = [add64(a, -z, sat) for a, z in zip(acc, state.integral)]
-        if self.gravity is not None:
-            self._with_gravity(acc, *self._cosines(q, sat), sat)
+        acc = [a - z for a, z in zip(acc, state.integral)]
+        if self.g is not None:
+            self._add_gravity(acc, *self._cosines(q, sat))
         u, flags = self._limit(acc, sat)
-        z_next = tuple(
-            z if (f == -1 and ei > 0) or (f == 1 and ei < 0)
-            else add64(z, rshift(ki * ei, sh, sat), sat)
-            for z, ei, f, ki, sh in zip(state.integral, e, flags, self.ki, self.sh_ki))
-        return u, flags, PIDFixedState(z_next, _count(state.saturations, sat))
+        z_next = []
+        for z, ei, f, ki in zip(state.integral, e, flags, self.ki):
+            if not ((f == -1 and ei > 0) or (f == 1 and ei < 0)):
+                z += (ki.raw * ei + ki.half) >> ki.shift
+                if z > self.z_max or z < -self.z_max:
+                    sat.count += 1
+                    z = self.z_max if z > 0 else -self.z_max
+            z_next.append(z)
+        return u, flags, PIDFixedState(tuple(z_next), _count(state.saturations, sat))
 
 
 class FixedAPD(_Law):
@@ -171,31 +210,36 @@ class FixedAPD(_Law):
         u     = e_A(q) + e_B(q) m^ - Kp q~ - Kd qd                                (19)
         m^+   = m^ - beta dt e_B(q)^T [gamma qd + 2 q~ / (1 + 2 q~^T q~)]         (20)
 
-    m^ is kept in the 64-bit integrator Q.(P+X); the torque uses it rounded to Q.P.
+    m^ is kept in the 64-bit integrator Q.(P+X), clamped to what fits Q.P in an int32;
+    the torque uses it rounded to Q.P.
     """
 
     def __init__(self, d: Derivation) -> None:
         super().__init__(d, (d.c("gravity_known[b1]"), d.c("gravity_known[b2]")))
-        cos_frac = d.fmt("cos").frac_bits
-        self.eb_frac = d.fmt("regressor").frac_bits
-        self.regressor = Gravity(d.c("gravity_payload[b1]"), d.c("gravity_payload[b2]"),
-                                 cos_frac, self.eb_frac)
-        p, acc_frac = d.fmt("payload").frac_bits, d.fmt("integrator").frac_bits
-        self.sh_m = acc_frac - p
-        self.sh_em = self.eb_frac + p - self.t
+        f = {name: d.fmt(name).frac_bits for name in
+             ("cos", "regressor", "payload", "integrator", "qt_rad", "sumsq", "scale", "s", "y")}
+        self.eb = tuple(const_term(d.c(f"gravity_payload[b{j}]"), f["cos"], f["regressor"])
+                        for j in (1, 2))
+        self.m = Term.of("payload", 1, f["integrator"] - f["payload"])
+        self.em = Term.of("e_B m^", 1, f["regressor"] + f["payload"] - self.t, _PRODUCT)
         self.payload0 = d.c("payload0").raw
-        self.acc_max = INT32_MAX << self.sh_m
-        r, gv, bdt = d.c("r_rad"), d.c("gamma_v"), d.c("beta_dt")
-        qt, s_frac, y_frac = d.fmt("qt_rad").frac_bits, d.fmt("s").frac_bits, d.fmt("y").frac_bits
-        self.r, self.sh_r = r.raw, r.fmt.frac_bits - qt
-        self.sh_sq = 2 * qt - d.fmt("sumsq").frac_bits
-        self.one_sumsq = 1 << d.fmt("sumsq").frac_bits
-        # scale = 2 / d in Q.S29 = 2^(1 + 29 + 30) / (d in Q.30)
-        self.scale_num = 1 << (1 + d.fmt("scale").frac_bits + d.fmt("sumsq").frac_bits)
-        self.sh_w = d.fmt("scale").frac_bits + qt - s_frac
-        self.gv, self.sh_gv = gv.raw, gv.fmt.frac_bits - s_frac  # rad per velocity LSB
-        self.sh_y = self.eb_frac + s_frac - y_frac
-        self.bdt, self.sh_dm = bdt.raw, bdt.fmt.frac_bits + y_frac - acc_frac
+        self.acc_max = INT32_MAX << self.m.shift
+        self.r = const_term(d.c("r_rad"), 0, f["qt_rad"])
+        self.sq = Term.of("x~^2", 1, 2 * f["qt_rad"] - f["sumsq"], _PRODUCT)
+        self.one = 1 << f["sumsq"]
+        self.scale_num = 1 << (1 + f["scale"] + f["sumsq"])  # 2 / d in Q.29 = 2^60 / d_q30
+        self.w = Term.of("scale x~", 1, f["scale"] + f["qt_rad"] - f["s"], _PRODUCT)
+        self.gv = const_term(d.c("gamma_v"), 0, f["s"])
+        self.y = Term.of("e_B s", 1, f["regressor"] + f["s"] - f["y"], _PRODUCT)
+        self.dm = const_term(d.c("beta_dt"), f["y"], f["integrator"])
+        self._prove([self.em.bound])
+        prove_sum("e_B of joint 2", [self.eb[0].bound, self.eb[1].bound])
+        d_max = self.one + 6 * self.sq.bound
+        prove_sum("1 + 2 x~^T x~", [d_max])
+        prove_sum("2^60 + d/2", [self.scale_num, d_max >> 1])
+        prove_sum("scale x~ + gamma qd", [self.w.bound, self.gv.bound])
+        prove_sum("e_B^T s", [self.y.bound] * 3)
+        prove_sum("m^ - dm", [self.acc_max, self.dm.bound])
 
     def initial_state(self) -> APDFixedState:
         return APDFixedState(self.payload0, 0)
@@ -205,35 +249,38 @@ class FixedAPD(_Law):
         sat = Saturations()
         e, acc = self._pd(q, v, sat)
         c2, c23 = self._cosines(q, sat)
-        self._with_gravity(acc, c2, c23, sat)
-        eb2, eb3 = self.regressor(c2, c23, sat)
-        eb = (0, sat32(eb2, sat), sat32(eb3, sat))
-        m = sat32(rshift(state.payload, self.sh_m, sat), sat)
-        acc[1] = add64(acc[1], rshift(eb[1] * m, self.sh_em, sat), sat)
-        acc[2] = add64(acc[2], rshift(eb[2] * m, self.sh_em, sat), sat)
+        self._add_gravity(acc, c2, c23)
+        b1, b2 = self.eb
+        t2 = (b2.raw * c23 + b2.half) >> b2.shift
+        eb = (0, sat32(((b1.raw * c2 + b1.half) >> b1.shift) + t2, sat), sat32(t2, sat))
+        m = sat32((state.payload + self.m.half) >> self.m.shift, sat)
+        em = self.em
+        acc[1] += (eb[1] * m + em.half) >> em.shift
+        acc[2] += (eb[2] * m + em.half) >> em.shift
         u, flags = self._limit(acc, sat)
-        dm = self.increment(e, v, eb, sat)
-        p_next = sat64(state.payload - dm, sat)
-        if p_next > self.acc_max or p_next < -self.acc_max:  # keep m^ within its int32 form
+        p_next = state.payload - self.increment(e, v, eb, sat)
+        if p_next > self.acc_max or p_next < -self.acc_max:
             sat.count += 1
             p_next = self.acc_max if p_next > 0 else -self.acc_max
         return u, flags, APDFixedState(p_next, _count(state.saturations, sat))
 
     def increment(self, e: list[int], v: tuple[int, ...], eb: tuple[int, int, int],
                   sat: Saturations) -> int:
-        """beta dt e_B^T s in the integrator format, s = gamma qd + 2 q~ / (1 + 2 q~^T q~)."""
-        qr = [sat32(rshift(self.r * ei, self.sh_r, sat), sat) for ei in e]
-        sumsq = 0
-        for x in qr:
-            sumsq = add64(sumsq, rshift(x * x, self.sh_sq, sat), sat)
-        d = add64(self.one_sumsq, add64(sumsq, sumsq, sat), sat)
-        scale_q = div_round(self.scale_num, d, sat)  # Q.29, <= 2^30
+        """beta dt e_B^T s in the integrator format, s = gamma qd + 2 q~ / (1 + 2 q~^T q~).
+
+        x~ = r q~ (Q27 rad), d = 1 + 2 x~^T x~ (Q30), scale = 2/d = (2^60 + d/2) // d (Q29).
+        """
+        r, sq, w, gv, yt, dm = self.r, self.sq, self.w, self.gv, self.y, self.dm
+        x = [sat32((r.raw * ei + r.half) >> r.shift, sat) for ei in e]
+        sumsq = sum((xi * xi + sq.half) >> sq.shift for xi in x)
+        d = self.one + 2 * sumsq
+        scale = (self.scale_num + (d >> 1)) // d  # both > 0: C's truncating / is floor here
         y = 0
-        for x, vi, ebi in zip(qr, v, eb):
-            s = sat32(add64(rshift(scale_q * x, self.sh_w, sat),
-                            rshift(self.gv * vi, self.sh_gv, sat), sat), sat)
-            y = add64(y, rshift(ebi * s, self.sh_y, sat), sat)
-        return rshift(self.bdt * sat32(y, sat), self.sh_dm, sat)
+        for xi, vi, ebi in zip(x, v, eb):
+            s = sat32(((scale * xi + w.half) >> w.shift) + ((gv.raw * vi + gv.half) >> gv.shift),
+                      sat)
+            y += (ebi * s + yt.half) >> yt.shift
+        return (dm.raw * sat32(y, sat) + dm.half) >> dm.shift
 
 
 def _count(total: int, sat: Saturations) -> int:

@@ -45,6 +45,9 @@ class Saturations:
         self.count = 0
 
 
+# The functions below are the step's whole arithmetic. Each one checks its own result
+# (no nested calls: they run ~100 times per control step in Python).
+
 def sat32(x: int, sat: Saturations) -> int:
     """x saturated to int32_t."""
     if x > INT32_MAX:
@@ -69,26 +72,75 @@ def sat64(x: int, sat: Saturations) -> int:
 
 def add64(a: int, b: int, sat: Saturations) -> int:
     """a + b in int64_t, saturating."""
-    return sat64(a + b, sat)
+    x = a + b
+    if x > INT64_MAX:
+        sat.count += 1
+        return INT64_MAX
+    if x < INT64_MIN:
+        sat.count += 1
+        return INT64_MIN
+    return x
 
 
 def mul64(a: int, b: int, sat: Saturations) -> int:
     """a * b in int64_t, saturating (int32 x int32 never saturates)."""
-    return sat64(a * b, sat)
+    x = a * b
+    if x > INT64_MAX:
+        sat.count += 1
+        return INT64_MAX
+    if x < INT64_MIN:
+        sat.count += 1
+        return INT64_MIN
+    return x
 
 
 def rshift(x: int, s: int, sat: Saturations) -> int:
-    """Round half up: (x + 2^(s-1)) >> s for s >= 1; an exact, saturated x << -s for s <= 0."""
+    """Round half up: (x + 2^(s-1)) >> s for s >= 1; an exact, saturated x << -s for s <= 0.
+
+    x must be an int64_t value; the rounding add is checked against int64_t.
+    """
     if s > 0:
-        return sat64(x + (1 << (s - 1)), sat) >> s
-    if s == 0:
-        return x
-    return sat64(x << -s, sat)
+        x += 1 << (s - 1)
+        if x > INT64_MAX:
+            sat.count += 1
+            x = INT64_MAX
+        return x >> s
+    if s < 0:
+        x <<= -s
+        if x > INT64_MAX:
+            sat.count += 1
+            return INT64_MAX
+        if x < INT64_MIN:
+            sat.count += 1
+            return INT64_MIN
+    return x
 
 
 def mul_shift(a: int, b: int, s: int, sat: Saturations) -> int:
-    """rshift(a * b, s): the product in int64_t, then rounded half up."""
-    return rshift(sat64(a * b, sat), s, sat)
+    """rshift(a * b, s): the product in int64_t (saturating), then rounded half up."""
+    x = a * b
+    if INT64_MIN <= x <= INT64_MAX:  # the common cases, inlined
+        if s > 0:
+            x += 1 << (s - 1)
+            if x > INT64_MAX:
+                sat.count += 1
+                x = INT64_MAX
+            return x >> s
+        if s == 0:
+            return x
+    return rshift(sat64(x, sat), s, sat)
+
+
+def mul_shift32(a: int, b: int, s: int, sat: Saturations) -> int:
+    """sat32(mul_shift(a, b, s)): a product rounded into an int32_t word."""
+    x = mul_shift(a, b, s, sat)
+    if x > INT32_MAX:
+        sat.count += 1
+        return INT32_MAX
+    if x < INT32_MIN:
+        sat.count += 1
+        return INT32_MIN
+    return x
 
 
 def div_round(num: int, den: int, sat: Saturations) -> int:

@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from control.fixed.qformat import INT32_MAX, Saturations, rshift
+from control.fixed.qformat import INT32_MAX, Saturations, mul_shift
 
 BAM_BITS = 32
 
@@ -66,7 +66,7 @@ class PhaseConverter:
 
     def phase(self, q_counts: int, sat: Saturations) -> int:
         r = q_counts % self.counts_per_rev  # Python's % is already non-negative here
-        return rshift(r * self.mult, self.shift, sat) & ((1 << BAM_BITS) - 1)
+        return mul_shift(r, self.mult, self.shift, sat) & 0xFFFFFFFF
 
     @property
     def error_bound_rad(self) -> float:
@@ -105,7 +105,7 @@ class CosTable:
         lo = self.low_bits
         i = phase >> lo
         a = self.values[i]
-        return a + rshift((self.values[i + 1] - a) * (phase & ((1 << lo) - 1)), lo, sat)
+        return a + mul_shift(self.values[i + 1] - a, phase & ((1 << lo) - 1), lo, sat)
 
     def sin(self, phase: int, sat: Saturations) -> int:
         """sin theta = cos(theta - pi/2)."""
