@@ -8,6 +8,11 @@ Writing: a daemon thread rewrites the file from the completed chunks every
 ``flush_every_s`` seconds, always to a temporary file then ``os.replace`` (atomic on POSIX),
 so the file on disk is a complete log of some prefix of the run even if the process dies
 between flushes. ``close()`` writes every row and the final metadata.
+
+The thread shares the GIL with the loop. If an ordinary process preempts it while it holds
+the GIL, a SCHED_FIFO loop waits for it (priority inversion: measured here, wake-ups up to
+3.4 ms late). ``fifo_priority`` (paced runs: 1, below the loop) keeps it running until it
+lets go; it costs a few ms of CPU per flush.
 """
 
 from __future__ import annotations
@@ -67,7 +72,8 @@ class LogWriter:
     """Persist a ``Recorder`` to ``path`` from a background thread (see module docstring)."""
 
     def __init__(self, path: str | Path, recorder: Recorder, meta: dict[str, Any],
-                 derive: Derive | None = None, flush_every_s: float = 1.0) -> None:
+                 derive: Derive | None = None, flush_every_s: float = 1.0,
+                 fifo_priority: int | None = None) -> None:
         self.path = Path(path)
         if not self.path.parent.is_dir():
             raise FileNotFoundError(f"log directory {str(self.path.parent)!r} does not exist")
@@ -79,6 +85,8 @@ class LogWriter:
         self.derive = derive
         self.flush_every_s = flush_every_s
         self.flushes = 0
+        self.fifo_priority = fifo_priority
+        self.thread_note = "not started"
         self._flushed_chunks = -1
         self._stop = threading.Event()
         self._lock = threading.Lock()
@@ -91,6 +99,13 @@ class LogWriter:
             self._thread.start()
 
     def _run(self) -> None:
+        self.thread_note = "normal scheduler"
+        if self.fifo_priority is not None:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.fifo_priority))
+                self.thread_note = f"SCHED_FIFO {self.fifo_priority}"
+            except (OSError, AttributeError) as exc:
+                self.thread_note = f"normal scheduler (SCHED_FIFO refused: {exc})"
         while not self._stop.wait(self.flush_every_s):
             if len(self.recorder.chunks) != self._flushed_chunks:
                 self._write(completed_only=True)

@@ -80,8 +80,9 @@ def run_session(spec: RunSpec, controller: Any, adapter: Adapter, config: Any = 
     recorder = Recorder(log_fields(adapter, backend))
     meta = dict(spec.meta, url=spec.url, stepped=spec.stepped, loop=asdict(spec.loop),
                 backend=backend.description)
-    writer = (LogWriter(spec.log_path, recorder, meta, adapter.derive, spec.flush_every_s)
-              if spec.log_path is not None else None)
+    writer_prio = 1 if not spec.stepped and spec.realtime.fifo_priority else None
+    writer = (LogWriter(spec.log_path, recorder, meta, adapter.derive, spec.flush_every_s,
+                        writer_prio) if spec.log_path is not None else None)
     stop = StopFlag()
     items: list[RtItem] = []
     result = LoopResult(Outcome.FAULT, "not started")
@@ -114,7 +115,7 @@ def run_session(spec: RunSpec, controller: Any, adapter: Adapter, config: Any = 
                 "timing": timing, "summary": summary,
                 "realtime": [asdict(i) for i in items],
                 "last_command": asdict(result.last_command) if result.last_command else None,
-                "zero_written": result.zero_written,
+                "zero_written": result.zero_written, "log_thread": writer.thread_note,
             })
         if spec.csv_path is not None:
             export_csv(arrays | adapter.derive(arrays), spec.csv_path)
