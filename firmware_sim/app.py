@@ -9,7 +9,7 @@ from firmware_sim.arm_device import ArmDevice, ArmSettings
 from firmware_sim.device import FramePort
 from firmware_sim.drive import DriveSettings
 from firmware_sim.faults import FaultSpec
-from firmware_sim.node import FirmwareNode, NodeSettings
+from firmware_sim.node import FirmwareNode, NodeSettings, NodeStats
 
 LOCKSTEP_WATCHDOG_S = 0.25   # lockstep hosts may be slow (emulated VMs): wall-time watchdog
 
@@ -38,3 +38,27 @@ def arm_node(port: FramePort, *, arm: ArmSettings = ArmSettings(),
         return ArmDevice(cfg, arm, settings, node.period_s, start_s)
 
     return FirmwareNode(make, port, node, faults)
+
+
+def format_report(node: FirmwareNode, stats: NodeStats) -> list[str]:
+    """Human-readable end-of-run summary: loop timing, frames, drive counters, events."""
+    lines = [f"firmware: {stats.mode}, {stats.elapsed_s:.3f} s, {stats.ticks} ticks, "
+             f"{stats.steps} physics steps, {stats.missed_periods} missed periods, "
+             f"{stats.late_ticks} late ticks; frames rx {stats.frames_rx}, tx {stats.frames_tx}"]
+    if stats.lateness is not None:
+        lines.append(f"  wake-up lateness: {stats.lateness}")
+    if stats.service is not None:
+        lines.append(f"  command -> states: {stats.service}")
+    if stats.faults:
+        lines.append("  injected: " + ", ".join(f"{k} {v}" for k, v in stats.faults.items()))
+    device = node.device
+    if isinstance(device, ArmDevice):
+        c = device.drive.counts
+        lines.append(f"  drive: final state {device.state.name}; commands fresh "
+                     f"{c.commands_fresh}, applied {c.commands_applied}, repeated "
+                     f"{c.commands_repeated}, wrong sequence {c.commands_wrong_sequence}, "
+                     f"bad E2E {c.commands_bad_e2e}; watchdog trips {c.watchdog_trips}; "
+                     f"torque limited {c.torque_limited}; controls accepted "
+                     f"{c.controls_accepted}, rejected {c.controls_rejected}")
+        lines += [f"  t={e.t_s:9.4f} s  {e.what}" for e in device.drive.events]
+    return lines

@@ -58,7 +58,13 @@ class CanPort:
     @classmethod
     def open(cls, url: str | BusUrl) -> CanPort:
         u = parse_bus_url(url) if isinstance(url, str) else url
-        return cls(can.Bus(interface=u.interface, channel=u.channel))
+        try:
+            return cls(can.Bus(interface=u.interface, channel=u.channel))
+        except (OSError, can.CanError) as exc:
+            raise ConnectionError(
+                f"bus {u.interface}://{u.channel}: cannot open channel {u.channel!r} ({exc}); "
+                "is the interface up (ip link set up vcan0)? A kernel without CAN gives "
+                "errno 97: use --slcan-pty, or the VM of make test-vcan") from exc
 
     def send(self, arbitration_id: int, data: bytes) -> None:
         msg = can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=False)

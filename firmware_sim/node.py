@@ -140,10 +140,11 @@ class FirmwareNode:
         self._lateness = _Timing()
         self._service = _Timing()
         self._inj = FaultInjector((), 0.0)
+        self._start = 0.0
 
     def run(self, stop: threading.Event) -> NodeStats:
         """Run until ``stop`` is set or the duration has passed; outputs off at the end."""
-        start = self.clock()
+        start = self._start = self.clock()
         device = self.device = self.make_device(start)
         self._inj = FaultInjector(self.faults, start)
         self.started.set()
@@ -154,7 +155,7 @@ class FirmwareNode:
                 self._paced(device, start, stop)
         finally:
             self._send(device.shutdown(self.clock()))
-        return self._stats(device, start)
+        return self.stats()
 
     # -- paced ----------------------------------------------------------------------------
     def _paced(self, dev: Device, start: float, stop: threading.Event) -> None:
@@ -242,9 +243,12 @@ class FirmwareNode:
             dev.raise_fault(spec.code, spec.channel, now)
         return sum(dev.on_frame(f[0], f[1], now) for f in frames)
 
-    def _stats(self, dev: Device, start: float) -> NodeStats:
+    def stats(self) -> NodeStats:
+        """Totals so far (also after a run that raised)."""
+        dev = self.device
         return NodeStats("lockstep" if self.settings.lockstep else "paced",
-                         self.clock() - start, self._ticks, getattr(dev, "steps", self._ticks),
+                         self.clock() - self._start, self._ticks,
+                         getattr(dev, "steps", self._ticks),
                          self._missed, self._late, self._rx, self._tx,
                          self._lateness.percentiles(), self._service.percentiles(),
                          self._inj.counts())

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 SUBCOMMANDS: dict[str, str] = {
     "agv": "tools.agv",
     "casestudy": "tools.casestudy",
+    "firmware": "tools.firmware",
     "gains": "tools.gains",
     "plot": "tools.plot",
     "run": "tools.run",

@@ -1,0 +1,52 @@
+"""`rtloop firmware`: bad arguments are one-line errors (exit 2) before any I/O."""
+
+from __future__ import annotations
+
+import pytest
+
+from tools.cli import main
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--bus", "virtual://x"], "virtual:// is python-can's in-process bus"),
+    (["--bus", "vcan0"], "bus URL 'vcan0' is malformed: expected socketcan://CHANNEL"),
+    (["--bus", "socketcan://nosuch9"], "cannot open channel 'nosuch9'"),
+    (["--slcan-pty", "--fault", "drop:every=0"], "every=0 must be >= 1"),
+    (["--slcan-pty", "--fault", "warp:x=1"], "unknown kind 'warp'"),
+    (["--slcan-pty", "--q-init", "1,2"], "--q-init '1,2': expected three"),
+    (["--slcan-pty", "--scenario", "fig4", "--payload-kg", "1"], "--scenario fig4 sets"),
+    (["--slcan-pty", "--watchdog-ms", "-1"], "watchdog_s = -0.001: expected a finite value > 0"),
+    (["--slcan-pty", "--counts-per-rev", "0"], "counts_per_rev = 0: expected an int in 1..2^23"),
+    (["--slcan-pty", "--payload-kg", "-3"], "payload_kg = -3.0: expected 0..1000 kg"),
+    (["--slcan-pty", "--duration", "-1"], "--duration -1: expected >= 0 s"),
+    (["--slcan-pty", "--period-ms", "0"], "period_s = 0.0: expected 1e-5..1 s"),
+    (["--slcan-pty", "--max-delta-counter", "20"], "max_delta_counter = 20"),
+    (["--slcan-pty", "--config", "/nonexistent.toml"], "nonexistent.toml"),
+])
+def test_bad_arguments_exit_2_with_one_line(argv: list[str], message: str,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["firmware", *argv]) == 2
+    out, err = capsys.readouterr()
+    assert err.count("\n") == 1 and err.startswith("rtloop firmware: error: ")
+    assert message in err
+    assert "slcan pty" not in out          # validated before the pty was opened
+
+
+@pytest.mark.parametrize("argv", [[], ["--bus", "socketcan://vcan0", "--slcan-pty"],
+                                  ["--slcan-pty", "--q-init", "0,0,0",
+                                   "--initial-error-mm", "5"],
+                                  ["--slcan-pty", "--plant", "puma560"]])
+def test_usage_errors_from_argparse(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["firmware", *argv])
+    assert exc.value.code == 2
+    assert "usage: rtloop firmware" in capsys.readouterr().err
+
+
+def test_duration_run_exits_0_with_report(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["firmware", "--slcan-pty", "--duration", "0.3", "--fault",
+                 "drive-fault:after=0.1"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("slcan pty: /dev/pts/")
+    assert any("firmware: paced" in line for line in out)
+    assert any("IDLE -> FAULT (DRIVE_FAULT, channel 0)" in line for line in out)
