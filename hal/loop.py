@@ -37,7 +37,7 @@ from hal.adapter import Adapter
 from hal.backend import Backend, State
 from hal.clock import Clock
 from hal.errors import HalError, HalTimeoutError
-from hal.records import Command
+from hal.records import Command, Measurement
 from hal.recorder import Field, Recorder
 
 
@@ -165,13 +165,39 @@ class ControlLoop:
         except HalError:
             pass
 
+    def _record(self, k: int, m: Measurement | None, deadline_s: float, lateness_s: float,
+                dt: float, marks: tuple[float, float, float, float], command: Command,
+                extras: tuple[float, ...]) -> None:
+        """Write one row of the recorder (index writes into preallocated arrays)."""
+        rec = self.recorder
+        i, c = rec.row, rec.cur
+        c["cycle"][i] = k
+        c["t_s"][i] = (m.stamp_s - self.t0_s) if m is not None else math.nan
+        c["deadline_s"][i] = deadline_s
+        c["lateness_s"][i] = lateness_s
+        c["period_s"][i] = dt
+        c["fresh"][i] = m is not None and m.fresh
+        c["read_s"][i] = marks[1] - marks[0]
+        c["update_s"][i] = marks[2] - marks[1]
+        c["write_s"][i] = marks[3] - marks[2]
+        if "q_rad" in c:
+            nan = (math.nan,) * self.backend.shape.n_joints
+            c["q_rad"][i] = m.position_rad if m is not None else nan
+            c["qd_rad_s"][i] = m.velocity_rad_s if m is not None else nan
+            c["torque_nm"][i] = command.torque_nm
+        if m is not None and m.head_signal:
+            c["head_signal"][i] = m.head_signal
+        if command.wheel_velocity_rad_s:
+            c["wheel_velocity_rad_s"][i] = command.wheel_velocity_rad_s
+        for name, v in zip(self.adapter.extras, extras):
+            c[name][i] = v
+        rec.commit()
+
     def _cycles(self, r: LoopResult) -> None:
         b, clock, ctrl, ad = self.backend, self.clock, self.controller, self.adapter
-        s, rec, stop = self.settings, self.recorder, self.stop
+        s, stop = self.settings, self.stop
         h, last, max_stale = s.period_s, s.last_cycle, s.max_stale_cycles
         perf = time.perf_counter
-        n_j = b.shape.n_joints
-        nan_j = (math.nan,) * n_j
         command = b.shape.zero_command()
         state: Any = None
         stale_run = 0
@@ -216,27 +242,8 @@ class ControlLoop:
             b.write(command)
             r.last_command = command
             p3 = perf()
-            i, c = rec.row, rec.cur
-            c["cycle"][i] = k
-            c["t_s"][i] = (m.stamp_s - t0) if m is not None else math.nan
-            c["deadline_s"][i] = deadline - t0
-            c["lateness_s"][i] = wake - deadline
-            c["period_s"][i] = dt
-            c["fresh"][i] = m is not None and m.fresh
-            c["read_s"][i] = p1 - p0
-            c["update_s"][i] = p2 - p1
-            c["write_s"][i] = p3 - p2
-            if n_j:
-                c["q_rad"][i] = m.position_rad if m is not None else nan_j
-                c["qd_rad_s"][i] = m.velocity_rad_s if m is not None else nan_j
-                c["torque_nm"][i] = command.torque_nm
-            if m is not None and m.head_signal:
-                c["head_signal"][i] = m.head_signal
-            if command.wheel_velocity_rad_s:
-                c["wheel_velocity_rad_s"][i] = command.wheel_velocity_rad_s
-            for name, v in zip(ad.extras, extras):
-                c[name][i] = v
-            rec.commit()
+            self._record(k, m, deadline - t0, wake - deadline, dt, (p0, p1, p2, p3), command,
+                         extras)
             r.cycles += 1
             if last is not None and k >= last:
                 r.outcome, r.message = Outcome.COMPLETED, f"completed {r.cycles} cycles"

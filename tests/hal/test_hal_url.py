@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import subprocess
 import sys
 
@@ -10,7 +9,7 @@ import pytest
 
 from hal.errors import HalConfigError
 from hal.sim import SimBackend, SimSettings
-from hal.url import parse_url, split_url
+from hal.url import BACKENDS, parse_url, split_url
 
 
 def test_split_url() -> None:
@@ -56,10 +55,10 @@ def test_bad_urls_are_rejected_with_the_grammar(url: str, match: str) -> None:
     assert "sim://" in text and ("grammar" in text or "SCHEME://" in text)
 
 
-@pytest.mark.skipif(importlib.util.find_spec("hal.can_backend") is not None,
-                    reason="hal.can_backend exists: its URLs are covered by its own tests")
-def test_registered_but_absent_backend_is_a_clear_error() -> None:
-    with pytest.raises(HalConfigError, match="socketcan:// is registered but"):
+def test_registered_but_absent_backend_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(BACKENDS, "socketcan", "hal.not_built_here:CanBackend")
+    with pytest.raises(HalConfigError, match="socketcan:// is registered but its backend "
+                                             "hal.not_built_here is not installed"):
         parse_url("socketcan://vcan0")
 
 
