@@ -18,6 +18,7 @@ SUBCOMMANDS: dict[str, str] = {
     "agv": "tools.agv",
     "casestudy": "tools.casestudy",
     "firmware": "tools.firmware",
+    "fixedpoint": "tools.fixedpoint",
     "gains": "tools.gains",
     "plot": "tools.plot",
     "run": "tools.run",
