@@ -80,12 +80,13 @@ class RealtimeSession:
         libc = _libc()
         if o.cpu is not None:
             self._try("affinity", self._affinity, o.cpu)
+        if o.timer_slack_ns is not None:
+            # before SCHED_FIFO: the kernel reports (and uses) no slack for RT threads
+            self._try("timer slack", self._slack, (libc, o.timer_slack_ns))
         if o.fifo_priority is not None:
             self._try("SCHED_FIFO", self._fifo, o.fifo_priority)
         if o.lock_memory:
             self._try("mlockall", self._mlockall, libc)
-        if o.timer_slack_ns is not None:
-            self._try("timer slack", self._slack, (libc, o.timer_slack_ns))
         if o.switch_interval_s is not None:
             old = sys.getswitchinterval()
             sys.setswitchinterval(o.switch_interval_s)

@@ -25,7 +25,7 @@ def test_session_reports_each_technique_and_restores_the_thread() -> None:
             assert os.sched_getscheduler(0) == os.SCHED_FIFO
         if inside["affinity"]:
             assert os.sched_getaffinity(0) == {0}
-    assert names == ["affinity", "SCHED_FIFO", "timer slack", "switch interval", "gc"]
+    assert names == ["affinity", "timer slack", "SCHED_FIFO", "switch interval", "gc"]
     assert all(str(i).startswith(i.name) for i in rt.items)
     after = (os.sched_getscheduler(0), os.sched_getaffinity(0), sys.getswitchinterval(),
              gc.isenabled())
