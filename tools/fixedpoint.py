@@ -1,0 +1,43 @@
+"""Print the fixed-point formats and every derived integer constant, for porting to C.
+
+The formats, gains (raw int32 with their fraction bits), the shift and rounding half of
+every product of the integer steps, the set point in counts, the torque limits in torque
+units, the cos table's size and error bound, and the worst-case per-step error bounds
+against the float laws. The [fixed] settings come from the configuration (defaults when
+it has none).
+
+examples:
+  rtloop fixedpoint                               # readable report
+  rtloop fixedpoint --format c --table > rtloop_fixed.h
+  rtloop fixedpoint --config my_arm.toml --format json
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from control.config import load_config
+from control.fixed.adapter import resolve_fixed_config
+from control.fixed.derive import derive
+from control.fixed.export import render_c, render_json, render_text
+
+HELP = "print the fixed-point formats and derived integer constants (for porting to C)"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", help="TOML configuration (default: the paper's arm)")
+    p.add_argument("--format", choices=("text", "c", "json"), default="text",
+                   help="report (default), a C header, or JSON")
+    p.add_argument("--table", action="store_true", help="with --format c: include the cos table")
+
+
+def run(args: argparse.Namespace) -> int:
+    config = load_config(args.config)
+    d = derive(config, resolve_fixed_config(config, None))
+    if args.format == "c":
+        print(render_c(d, with_table=args.table), end="")
+    elif args.format == "json":
+        print(render_json(d), end="")
+    else:
+        print(render_text(d), end="")
+    return 0
