@@ -199,8 +199,9 @@ class FirmwareNode:
             if frame is None:
                 break
             self._rx += 1
-            for f in self._inj.apply("rx", (frame,), now):
-                fresh |= dev.on_frame(f[0], f[1], now)
+            if frame[0] in dev.rx_ids:
+                for f in self._inj.apply("rx", (frame,), now):
+                    fresh |= dev.on_frame(f[0], f[1], now)
         for f in self._inj.apply("rx", (), now):        # delayed frames now due
             fresh |= dev.on_frame(f[0], f[1], now)
         for spec in self._inj.device_faults(now):
@@ -238,7 +239,8 @@ class FirmwareNode:
                 self._service.add(clock() - t_rx)
 
     def _lockstep_frames(self, dev: Device, frame: Frame | None, now: float) -> int:
-        frames = self._inj.apply("rx", () if frame is None else (frame,), now)
+        mine = frame is not None and frame[0] in dev.rx_ids
+        frames = self._inj.apply("rx", (frame,) if mine and frame else (), now)
         for spec in self._inj.device_faults(now):
             dev.raise_fault(spec.code, spec.channel, now)
         return sum(dev.on_frame(f[0], f[1], now) for f in frames)
