@@ -111,7 +111,7 @@ def log_fields(adapter: Adapter, backend: Backend) -> dict[str, Field]:
         fields.update(q_rad=((s.n_joints,), "f8"), qd_rad_s=((s.n_joints,), "f8"),
                       torque_nm=((s.n_joints,), "f8"))
     if s.n_heads:
-        fields["head_signal"] = ((s.n_heads,), "f8")
+        fields["heads"] = ((s.n_heads, 5), "i2")  # guide, code, sync, code_latched, sync_edges
     if s.n_wheels:
         fields["wheel_velocity_rad_s"] = ((s.n_wheels,), "f8")
     for name in adapter.extras:
@@ -185,8 +185,8 @@ class ControlLoop:
             c["q_rad"][i] = m.position_rad if m is not None else nan
             c["qd_rad_s"][i] = m.velocity_rad_s if m is not None else nan
             c["torque_nm"][i] = command.torque_nm
-        if m is not None and m.head_signal:
-            c["head_signal"][i] = m.head_signal
+        if m is not None and m.heads:
+            c["heads"][i] = [h.as_tuple() for h in m.heads]
         if command.wheel_velocity_rad_s:
             c["wheel_velocity_rad_s"][i] = command.wheel_velocity_rad_s
         for name, v in zip(self.adapter.extras, extras):

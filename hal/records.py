@@ -24,13 +24,41 @@ def _check_finite(name: str, values: tuple[float, ...]) -> None:
 
 
 @dataclass(frozen=True, slots=True)
+class HeadSample:
+    """One track reading head: the thresholded levels of the three tracks under its spot.
+
+    guide, code, sync: 1 where the head sees the guide-path / code mark / sync mark.
+    code_latched: the code level latched by the head at its last sync edge (the sync track
+        clocks the code readings, so a drive latches the bit in hardware).
+    sync_edges: sync edges counted by the head, modulo 256 (the wire's 8-bit counter), so a
+        reader that samples slower than the edges come sees how many it missed.
+    """
+
+    guide: int
+    code: int
+    sync: int
+    code_latched: int
+    sync_edges: int
+
+    def __post_init__(self) -> None:
+        for name in ("guide", "code", "sync", "code_latched"):
+            if getattr(self, name) not in (0, 1):
+                raise HalConfigError(f"HeadSample.{name} = {getattr(self, name)!r}: expected 0 or 1")
+        if not (isinstance(self.sync_edges, int) and 0 <= self.sync_edges <= 255):
+            raise HalConfigError(f"HeadSample.sync_edges = {self.sync_edges!r}: expected an "
+                                 "edge count modulo 256 (0..255)")
+
+    def as_tuple(self) -> tuple[int, int, int, int, int]:
+        return (self.guide, self.code, self.sync, self.code_latched, self.sync_edges)
+
+
+@dataclass(frozen=True, slots=True)
 class Measurement:
     """One sample of the plant.
 
     stamp_s: monotonic time of the sample, s (the backend's clock, never wall time).
     position_rad, velocity_rad_s: joint state, one entry per joint (empty for the AGV).
-    head_signal: normalised optical signal of each track reading head, 0 (dark) to 1
-        (bright); exactly four entries, or empty when the plant has no heads.
+    heads: the four track reading heads (``HeadSample``), or empty when the plant has none.
     fresh: False when the backend has no new sample for this cycle and repeats the last one.
     sequence: the backend's sample counter (advances with every new sample).
     """
@@ -38,7 +66,7 @@ class Measurement:
     stamp_s: float
     position_rad: tuple[float, ...]
     velocity_rad_s: tuple[float, ...]
-    head_signal: tuple[float, ...] = ()
+    heads: tuple[HeadSample, ...] = ()
     fresh: bool = True
     sequence: int = 0
 
@@ -51,17 +79,17 @@ class Measurement:
                 f"{len(self.velocity_rad_s)}: expected one of each per joint")
         _check_finite("position_rad", self.position_rad)
         _check_finite("velocity_rad_s", self.velocity_rad_s)
-        if len(self.head_signal) not in (0, N_READING_HEADS):
-            raise HalConfigError(f"head_signal has {len(self.head_signal)} entries: expected "
+        if len(self.heads) not in (0, N_READING_HEADS):
+            raise HalConfigError(f"heads has {len(self.heads)} entries: expected "
                                  f"{N_READING_HEADS} (one per reading head) or none")
-        for i, v in enumerate(self.head_signal):
-            if not 0.0 <= v <= 1.0:
-                raise HalConfigError(f"head_signal[{i}] = {v!r}: must be in [0, 1]")
+        for i, h in enumerate(self.heads):
+            if not isinstance(h, HeadSample):
+                raise HalConfigError(f"heads[{i}] = {h!r}: expected a HeadSample")
 
     def stale_copy(self) -> Measurement:
         """This sample repeated for a cycle without a new one (``fresh`` False)."""
         return Measurement(self.stamp_s, self.position_rad, self.velocity_rad_s,
-                           self.head_signal, False, self.sequence)
+                           self.heads, False, self.sequence)
 
 
 @dataclass(frozen=True, slots=True)

@@ -62,7 +62,7 @@ class BackendContract:
         m = backend.read()
         assert isinstance(m, Measurement)
         assert len(m.position_rad) == backend.shape.n_joints
-        assert len(m.head_signal) == backend.shape.n_heads
+        assert len(m.heads) == backend.shape.n_heads
         assert all(math.isfinite(x) for x in m.position_rad + m.velocity_rad_s)
         with pytest.raises(HalStateError, match="INACTIVE"):
             backend.write(backend.shape.zero_command())

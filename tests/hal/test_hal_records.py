@@ -8,7 +8,7 @@ import math
 import pytest
 
 from hal.errors import HalConfigError
-from hal.records import Command, Measurement, PlantShape
+from hal.records import Command, HeadSample, Measurement, PlantShape
 
 
 def test_records_are_frozen() -> None:
@@ -23,9 +23,10 @@ def test_records_are_frozen() -> None:
     (dict(stamp_s=math.nan, position_rad=(0.0,), velocity_rad_s=(0.0,)), "stamp_s"),
     (dict(stamp_s=0.0, position_rad=(0.0, 1.0), velocity_rad_s=(0.0,)), "velocity_rad_s"),
     (dict(stamp_s=0.0, position_rad=(math.inf,), velocity_rad_s=(0.0,)), r"position_rad\[0\]"),
-    (dict(stamp_s=0.0, position_rad=(), velocity_rad_s=(), head_signal=(0.5,) * 3), "four|4"),
-    (dict(stamp_s=0.0, position_rad=(), velocity_rad_s=(), head_signal=(0, 0, 1.5, 0)),
-     r"head_signal\[2\]"),
+    (dict(stamp_s=0.0, position_rad=(), velocity_rad_s=(), heads=(HeadSample(0, 0, 0, 0, 0),) * 3),
+     "four|4"),
+    (dict(stamp_s=0.0, position_rad=(), velocity_rad_s=(), heads=(HeadSample(0, 0, 0, 0, 0),) * 3
+          + ((0, 0, 1, 0, 0),)), r"heads\[3\]"),
 ])
 def test_measurement_validation_names_the_field(kwargs: dict, match: str) -> None:
     with pytest.raises(HalConfigError, match=match):
@@ -33,9 +34,14 @@ def test_measurement_validation_names_the_field(kwargs: dict, match: str) -> Non
 
 
 def test_agv_measurement_has_room_for_four_heads() -> None:
-    m = Measurement(1.0, (), (), head_signal=(0.0, 1.0, 0.25, 0.75))
-    assert m.head_signal[2] == 0.25 and m.stale_copy().fresh is False
-    assert m.stale_copy().head_signal == m.head_signal
+    heads = tuple(HeadSample(1, i % 2, 0, 1, 250 + i) for i in range(4))
+    m = Measurement(1.0, (), (), heads=heads)
+    assert m.heads[2].sync_edges == 252 and m.stale_copy().fresh is False
+    assert m.stale_copy().heads == m.heads
+    with pytest.raises(ValueError, match=r"HeadSample.code = 2: expected 0 or 1"):
+        HeadSample(1, 2, 0, 0, 0)
+    with pytest.raises(ValueError, match=r"sync_edges = 256"):
+        HeadSample(1, 0, 0, 0, 256)
 
 
 def test_command_validation_and_shapes() -> None:
