@@ -2,6 +2,7 @@
 
   rtloop agv track  --length-m L --q-m Q [--poly table|best|TAPS] --out DIR
   rtloop agv decode --manifest M --samples FILE.csv [--direction +1|-1|column]
+  rtloop agv drive  --track M --destination-m D [--obstacle-at-m X] [--hal URL] [--out DIR]
 
 `track` writes DIR/track.json (the manifest) and DIR/tiles/*.svg (1:1 artwork);
 `decode` writes CSV `sample,state,position` (one row per sample).
@@ -23,6 +24,7 @@ HELP = "AGV encoded guide-path: design/print a code track, decode head samples"
 ACTIONS: dict[str, str] = {
     "track": "tools.agv:TRACK",
     "decode": "tools.agv:DECODE",
+    "drive": "tools.agv_drive",
 }
 
 

@@ -1,0 +1,96 @@
+"""The simulated AGV: base (agv_vehicle), world (agv_world) and reading heads (agv_heads).
+
+``advance(dt_s, substeps)`` integrates the base and samples the heads at every substep
+(the drive's sampling rate); ``sense()`` returns what the drive reports. The true state
+(pose, arc length and the last mid-cell edge each head crossed) is kept for scoring
+and plots; the controller never sees it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from agv.vehicle import HeadSample, VehicleConfig
+from firmware_sim.agv_heads import ReadingHeads
+from firmware_sim.agv_vehicle import DiffDriveBase, OdometryErrors, Pose
+from firmware_sim.agv_world import World
+
+
+@dataclass(frozen=True, slots=True)
+class PlantSample:
+    stamp_s: float
+    wheel_rad: tuple[float, float]
+    wheel_rad_s: tuple[float, float]
+    heads: tuple[HeadSample, ...]
+    range_m: float
+
+
+class AgvPlant:
+    def __init__(self, world: World, vehicle: VehicleConfig, start_s_m: float,
+                 errors: OdometryErrors, head_noise_std: float = 0.02, seed: int = 0,
+                 start_orientation: int = 1) -> None:
+        x, y, h = world.path.pose_at(start_s_m)
+        if start_orientation == -1:
+            h += math.pi
+        self.world, self.vehicle = world, vehicle
+        self.base = DiffDriveBase(vehicle, Pose(x, y, h), errors, seed)
+        self.heads = ReadingHeads(vehicle.layout, world, head_noise_std, seed)
+        self.t_s = 0.0
+        self.collided = False
+        self._q = world.track.q_m
+        pts = self.heads.head_points(x, y, h)
+        self._edge_zone = [self._zone(px, py)[0] for px, py in pts]
+        self.true_edge_cells: list[list[int]] = [[z, z - 1] for z in self._edge_zone]
+        self.heads.update(x, y, h)
+
+    def true_s_m(self) -> float:
+        b = self.base
+        return self.world.path.project(b.x, b.y)[0]
+
+    def true_offset_m(self) -> float:
+        b = self.base
+        return self.world.path.project(b.x, b.y)[2]
+
+    def advance(self, dt_s: float, substeps: int) -> None:
+        h = dt_s / substeps
+        b, w = self.base, self.world
+        for _ in range(substeps):
+            b.step(h)
+            self.heads.update(b.x, b.y, b.heading)
+            if w.obstacles and w.collides(b.x, b.y, self.vehicle.body_radius_m):
+                self.collided = True
+        self.t_s += dt_s
+        self._track_edges()
+
+    def _zone(self, px: float, py: float) -> tuple[int, float]:
+        s, _, near = self.world.path.project(px, py)
+        zone = math.floor(s / self._q + 0.5)
+        if self.world.track.closed:
+            zone %= self.world.track.cells
+        return zone, near
+
+    def _track_edges(self) -> None:
+        """The cell of the last mid-cell edge each head's spot centre truly crossed."""
+        b = self.base
+        for i, (px, py) in enumerate(self.heads.head_points(b.x, b.y, b.heading)):
+            zone, near = self._zone(px, py)
+            old = self._edge_zone[i]
+            if near > 0.05 or zone == old:
+                continue
+            if self.world.track.closed:
+                cells = self.world.track.cells
+                cell = old if (zone - old) % cells < cells // 2 else zone
+            else:
+                cell = min(zone, old)
+            self.true_edge_cells[i] = [cell, self.true_edge_cells[i][0]]
+            self._edge_zone[i] = zone
+
+    def sense(self) -> PlantSample:
+        b, v = self.base, self.vehicle
+        left, right = b.encoder_rad()
+        rng = self.world.range_ahead(b.x + v.range_sensor_x_m * math.cos(b.heading),
+                                     b.y + v.range_sensor_x_m * math.sin(b.heading),
+                                     b.heading, v.range_max_m)
+        return PlantSample(self.t_s, (left, right), (b.shaft_rad_s[0], b.shaft_rad_s[1]),
+                           self.heads.samples(), rng)

@@ -1,0 +1,107 @@
+"""Closed-loop AGV missions in-process: stop at D within q/2, detours, no wrong lock."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from agv.layout import build_track
+from agv.track import Track
+from firmware_sim.agv_mission import Mission, MissionSpec
+from firmware_sim.agv_vehicle import OdometryErrors
+
+Q_M = 0.01
+DETOUR = ["ACQUIRE", "FOLLOW", "AVOID", "SEEK", "ALIGN", "TURN", "ACQUIRE", "FOLLOW", "STOP"]
+
+
+@lru_cache(maxsize=None)
+def open_track(length_m: float = 10.0) -> Track:
+    return build_track([length_m], Q_M)
+
+
+@lru_cache(maxsize=None)
+def loop_track() -> Track:
+    return build_track([12.0], Q_M, closed=True)
+
+
+def run(spec: MissionSpec) -> tuple[Mission, dict[str, object]]:
+    m = Mission(spec)
+    r = m.run()
+    return m, r.to_json()
+
+
+def assert_arrived(r: dict[str, object], d_m: float, q_m: float = Q_M) -> None:
+    assert r["stopped"] is True, r
+    assert r["collided"] is False
+    assert r["wrong_lock_events"] == 0
+    assert abs(float(r["final_true_position_m"]) - d_m) <= q_m / 2, r  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("d_m", [1.2, 4.37, 9.5])
+def test_open_track_without_obstacle_stops_at_destination(d_m: float) -> None:
+    _, r = run(MissionSpec(open_track(), d_m, errors=OdometryErrors(1.02, 0.98, 1.03, 0.005),
+                           seed=4))
+    assert_arrived(r, d_m)
+    assert [s["state"] for s in r["states"]] == ["ACQUIRE", "FOLLOW", "STOP"]  # type: ignore
+
+
+@pytest.mark.parametrize("d_m", [0.9, 5.55, 10.0])
+def test_loop_with_arcs_stops_at_destination(d_m: float) -> None:
+    _, r = run(MissionSpec(loop_track(), d_m, errors=OdometryErrors(0.985, 1.015, 0.98, 0.005),
+                           seed=2))
+    assert_arrived(r, d_m)
+
+
+def test_destination_behind_the_vehicle_is_reached_in_reverse() -> None:
+    m, r = run(MissionSpec(open_track(), 0.35, start_s_m=0.4, seed=1))
+    assert_arrived(r, 0.35)
+
+
+@pytest.mark.parametrize("d_m,message", [(-0.5, "off the track"), (10.5, "off the track"),
+                                         (0.1, "unreachable"), (12.0, "off the track")])
+def test_bad_destinations_are_refused_with_a_clear_message(d_m: float, message: str) -> None:
+    m = Mission(MissionSpec(open_track(), None))
+    with pytest.raises(ValueError, match=message):
+        m.nav.set_destination(d_m)
+
+
+def test_destination_just_behind_an_obstacle_is_refused_as_unreachable() -> None:
+    m, r = run(MissionSpec(open_track(), 4.1, obstacles_at_m=(4.0,), seed=1))
+    assert "unreachable" in str(r["message"])
+    assert r["collided"] is False
+
+
+def test_obstacle_detour_recovers_the_absolute_position() -> None:
+    m, r = run(MissionSpec(open_track(), 7.0, obstacles_at_m=(3.5,),
+                           errors=OdometryErrors(1.02, 0.98, 1.03, 0.005), seed=3))
+    assert_arrived(r, 7.0)
+    assert [s["state"] for s in r["states"]] == DETOUR  # type: ignore[index]
+    assert len(m.nav.recoveries) == 2
+    # the odometric estimate is off by centimetres after the detour; the code fixes it
+    ox, oy = m.odo_world_xy()
+    assert abs(ox - m.plant.base.x) + abs(oy - m.plant.base.y) > 0.02
+
+
+def test_obstacle_on_an_arc_of_the_loop() -> None:
+    _, r = run(MissionSpec(loop_track(), 8.0, obstacles_at_m=(3.4,),
+                           errors=OdometryErrors(1.01, 0.99, 1.02, 0.005), seed=5))
+    assert_arrived(r, 8.0)
+    assert "ALIGN" in [s["state"] for s in r["states"]]  # type: ignore[index]
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(obstacle_m=st.floats(2.0, 5.0), beyond_m=st.floats(2.0, 3.5),
+       wheel=st.floats(-0.025, 0.025), base=st.floats(-0.03, 0.03),
+       seed=st.integers(0, 2**16))
+def test_detour_with_odometry_errors_always_arrives(obstacle_m: float, beyond_m: float,
+                                                    wheel: float, base: float,
+                                                    seed: int) -> None:
+    d_m = round(obstacle_m + beyond_m, 3)
+    errors = OdometryErrors(1 + wheel, 1 - wheel, 1 + base, 0.005)
+    _, r = run(MissionSpec(open_track(), d_m, obstacles_at_m=(obstacle_m,), errors=errors,
+                           seed=seed))
+    assert_arrived(r, d_m)
+    assert "TURN" in [s["state"] for s in r["states"]]  # type: ignore[index]

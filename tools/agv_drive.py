@@ -1,0 +1,94 @@
+"""rtloop agv drive: run an AGV mission and write DIR/result.json and DIR/trajectory.png.
+
+  rtloop agv drive --track MANIFEST --destination-m D [--obstacle-at-m X ...]
+                   [--hal URL] [--seed N] [--out DIR] [--shape line|bend|stadium]
+                   [--wheel-error-pct P] [--wheelbase-error-pct P] [--keyboard stdin|PORT]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+HELP = "run an AGV mission to D (in-process simulation or through a HAL URL)"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--track", type=Path, required=True, help="track.json from `agv track`")
+    p.add_argument("--destination-m", type=float, default=None, help="destination D, m")
+    p.add_argument("--obstacle-at-m", type=float, action="append", default=[],
+                   help="an obstacle on the path at this arc length, m (repeatable)")
+    p.add_argument("--hal", default=None, help="run through this HAL backend URL")
+    p.add_argument("--seed", type=int, default=0, help="noise and slip seed")
+    p.add_argument("--out", type=Path, default=Path("agv_drive_out"), help="output directory")
+    p.add_argument("--shape", default=None, help="path shape (default line, or stadium loop)")
+    p.add_argument("--start-m", type=float, default=0.3, help="start arc length, m")
+    p.add_argument("--wheel-error-pct", type=float, default=1.5,
+                   help="left wheel +P%%, right wheel -P%% diameter error (default 1.5)")
+    p.add_argument("--wheelbase-error-pct", type=float, default=2.0,
+                   help="true wheelbase error, %% (default 2)")
+    p.add_argument("--slip-std", type=float, default=0.005, help="random slip per step")
+    p.add_argument("--keyboard", default=None,
+                   help="serve the console protocol on 'stdin' or a serial port/pty path")
+    p.add_argument("--max-time-s", type=float, default=300.0, help="mission time limit, s")
+
+
+def run(args: argparse.Namespace) -> int:
+    from agv.manifest import load_manifest
+    from firmware_sim.agv_mission import Mission, MissionSpec
+    from firmware_sim.agv_vehicle import OdometryErrors
+    from tools.agv_figure import trajectory_figure
+
+    track = load_manifest(args.track)
+    e = args.wheel_error_pct / 100
+    errors = OdometryErrors(1 + e, 1 - e, 1 + args.wheelbase_error_pct / 100, args.slip_std)
+    spec = MissionSpec(track, None, tuple(args.obstacle_at_m), shape=args.shape,
+                       start_s_m=args.start_m, errors=errors, seed=args.seed,
+                       max_time_s=args.max_time_s)
+    if args.hal is not None:
+        from firmware_sim.agv_hal_mission import run_through_hal
+
+        mission_result, guide = run_through_hal(args.hal, spec, args.destination_m)
+    else:
+        mission = Mission(spec)
+        if args.destination_m is not None:
+            mission.nav.set_destination(args.destination_m)
+        hook = _keyboard(args.keyboard, mission)
+        printed = [0]
+
+        def on_step(m: Mission) -> None:
+            if hook is not None:
+                hook()
+            for ev in m.nav.events[printed[0]:]:
+                pos = "-" if ev.position_m is None else f"{ev.position_m:.4f}"
+                print(f"t={ev.stamp_s:7.2f} s  {ev.state:8s} P={pos:>8s}  {ev.note}")
+            printed[0] = len(m.nav.events)
+
+        if args.destination_m is None and hook is None:
+            raise ValueError("--destination-m is required unless --keyboard is given")
+        mission_result = mission.run(on_step)
+        guide = mission.world.path
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "result.json").write_text(json.dumps(mission_result.to_json(), indent=1) + "\n")
+    trajectory_figure(args.out / "trajectory.png", guide, mission_result)
+    r = mission_result
+    print(f"destination {r.destination_m} m, true {r.final_true_position_m:.4f} m, reported "
+          f"{r.final_reported_position_m}, stopped={r.stopped}, wrong locks "
+          f"{r.wrong_lock_events} -> {args.out}")
+    if r.message:
+        print(f"navigator: {r.message}", file=sys.stderr)
+    return 0 if r.stopped and not r.collided else 1
+
+
+def _keyboard(where: str | None, mission: object):  # type: ignore[no-untyped-def]
+    if where is None:
+        return None
+    from firmware_sim.agv_keyboard import SerialKeyboard, StreamKeyboard
+    from firmware_sim.agv_mission import Mission
+
+    assert isinstance(mission, Mission)
+    kb = (StreamKeyboard(sys.stdin, sys.stdout, mission.nav) if where == "stdin"
+          else SerialKeyboard(where, mission.nav))
+    return kb.poll
