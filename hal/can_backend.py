@@ -28,8 +28,10 @@ One cycle (the loop calls ``read()`` then ``write()``):
   measurement is fresh only if all three joints have a fresh sample this cycle; otherwise it
   is the last one with ``fresh`` False (the loop freezes the controller and, after
   ``max_stale_cycles``, stops). If nothing was sent since the previous read (the first
-  cycle, or reads while INACTIVE), ``read()`` first re-sends the held command (zero torque
-  unless ACTIVE), so a drive that answers each command (lockstep) has something to answer.
+  cycle, or reads while INACTIVE), ``read()`` takes a complete state already waiting (a
+  lockstep drive sends one at start and after each CONTROL), or else first re-sends the
+  held command (zero torque unless ACTIVE), so a drive that answers each command has
+  something to answer.
 - Stamps are the backend clock's ``now()`` when our own receive loop got the frame (with
   the paced clock that is ``time.monotonic()``); python-can's wall-clock stamps only go to
   the log.
@@ -106,6 +108,7 @@ class CanCounters:
     unknown_frames: int = 0     # frames with an ID this backend does not expect
     bad_system_frames: int = 0  # heartbeat/fault frames failing their E2E check
     heartbeats: int = 0         # valid ARM_HEARTBEAT frames
+    discarded: int = 0          # stale frames dropped unread at activate()
 
 
 class CanBackend(Backend):
@@ -179,6 +182,13 @@ class CanBackend(Backend):
                                 f"the drive reports {self.device_fault.name} latched; clear it "
                                 "on the drive (CONTROL CLEAR_FAULT) before activating")
         self._held = (0.0,) * N_JOINTS
+        link = self._link
+        assert link is not None
+        # states that piled up while nobody read (a paced drive streams them) are stale: drop
+        # them and restart the E2E sequence, so the first cycle reads the drive's present
+        self.stats.discarded += link.discard_pending()
+        for rx in self._rx:
+            rx.reset()
         self._enabled = True  # from here on the drive may be powered: always make it safe
         self._send_control(ControlRequest.ARM)
         self._send_control(ControlRequest.ENABLE)
@@ -213,21 +223,29 @@ class CanBackend(Backend):
     # --- the receive cycle ----------------------------------------------------------------
     def _guard_read(self) -> Measurement:
         try:
+            if time.monotonic() - self._t_heartbeat >= HOST_HEARTBEAT_PERIOD_S:
+                self._send_heartbeat(NodeState.ACTIVE if self.state is State.ACTIVE
+                                     else NodeState.IDLE)
             if not self._sent_since_read:
+                samples, stamp, _ = self._receive(0.0)
+                if None not in samples:  # a complete state was already waiting (sent
+                    return self._measurement(samples, stamp)  # at start or on CONTROL)
                 self.stats.polls += 1
                 self._send_torque(self._held if self.state is State.ACTIVE
                                   else (0.0,) * N_JOINTS)
             self._sent_since_read = False
-            now = time.monotonic()
-            if now - self._t_heartbeat >= HOST_HEARTBEAT_PERIOD_S:
-                self._send_heartbeat(NodeState.ACTIVE if self.state is State.ACTIVE
-                                     else NodeState.IDLE)
             return self._collect(self._deadline_s)
         except HalError:
             self._safe_output(quiet=True)
             raise
 
     def _collect(self, wait_s: float) -> Measurement:
+        samples, stamp, n_seen = self._receive(wait_s)
+        self.stats.missing += N_JOINTS - n_seen
+        return self._measurement(samples, stamp)
+
+    def _receive(self, wait_s: float) -> tuple[list[Any], float, int]:
+        """Frames until every joint has one or ``wait_s`` passed, then what is queued."""
         link = self._link
         assert link is not None
         link.check_bus_state()
@@ -261,10 +279,9 @@ class CanBackend(Backend):
             else:
                 fault = fault or self._system_frame(msg)
             timeout = 0.0 if n_seen == N_JOINTS else max(0.0, deadline - monotonic())
-        self.stats.missing += N_JOINTS - n_seen
         if fault is not None:
             raise fault
-        return self._measurement(samples, stamp)
+        return samples, stamp, n_seen
 
     def _measurement(self, samples: list[Any], stamp: float) -> Measurement:
         if None in samples:

@@ -16,13 +16,16 @@ writes them; control time stamps never come from python-can (see ``hal.can_backe
 from __future__ import annotations
 
 import errno
+import os
 import queue
 import select
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import can
+import serial
 
 from hal.can_faults import FaultKind, can_error, describe_error_frame
 from hal.can_settings import CanSettings
@@ -81,9 +84,7 @@ class CanLink:
         self.description = description
         self.bus: can.BusABC | None = None
         self.log: FrameLog | None = None
-        self._fd: int | None = None
-        self._send_timeout: float | None = (SERIAL_SEND_TIMEOUT_S if settings.scheme == "slcan"
-                                            else None)
+        self._slcan: SlcanLine | None = None
 
     # --- lifecycle -------------------------------------------------------------------
     def open(self) -> None:
@@ -102,7 +103,8 @@ class CanLink:
         except (can.CanError, OSError, ValueError) as exc:
             raise can_error(self.description, FaultKind.OPEN_FAILED,
                             f"cannot open the bus: {exc}") from exc
-        self._fd = self.bus.fileno() if s.scheme == "slcan" else None
+        if s.scheme == "slcan":
+            self._slcan = SlcanLine(self.bus.serialPortOrig)  # type: ignore[attr-defined]
         if s.log_path is not None:
             channel = s.channel if s.scheme != "slcan" else "slcan0"
             self.log = FrameLog(s.log_path, channel)
@@ -125,8 +127,11 @@ class CanLink:
         msg = can.Message(arbitration_id=frame_id, data=data, is_extended_id=False,
                           timestamp=time.time(), is_rx=False)
         try:
-            bus.send(msg, self._send_timeout)
-        except (can.CanError, OSError) as exc:
+            if self._slcan is not None:
+                self._slcan.write(frame_id, data)
+            else:
+                bus.send(msg, 0.0)
+        except (can.CanError, OSError, serial.SerialTimeoutException) as exc:
             raise can_error(self.description, _send_fault_kind(exc),
                             f"send of frame 0x{frame_id:03X} failed: {exc}") from exc
         finally:
@@ -138,20 +143,30 @@ class CanLink:
         bus = self.bus
         assert bus is not None
         try:
-            if self._fd is not None:
-                msg = bus.recv(0.0)
-                if msg is None and timeout_s > 0.0:
-                    if not select.select((self._fd,), (), (), timeout_s)[0]:
-                        return None
-                    msg = bus.recv(0.0)
-            else:
-                msg = bus.recv(timeout_s)
+            msg = bus.recv(timeout_s) if self._slcan is None else self._slcan.read(timeout_s)
         except (can.CanError, OSError, ValueError) as exc:
             raise can_error(self.description, FaultKind.RX_FAILED,
                             f"receive failed: {type(exc).__name__}: {exc}") from exc
         if msg is not None and self.log is not None:
             self.log.put(msg)
         return msg
+
+    def discard_pending(self, limit_s: float = 0.2) -> int:
+        """Drop what arrived while nobody read (a stale backlog); returns frames dropped.
+
+        Stops when the queue is empty, or, with a device that keeps sending, when one read
+        finds no more than a cycle's worth of frames, or after ``limit_s``.
+        """
+        end = time.monotonic() + limit_s
+        dropped = 0
+        while time.monotonic() < end:
+            batch = 0
+            while batch < 16 and self.recv(0.0) is not None:
+                batch += 1
+            dropped += batch
+            if batch < 16:
+                break
+        return dropped
 
     def check_bus_state(self) -> None:
         """Raise BUS_OFF if the interface reports the bus-off (ERROR) state."""
@@ -167,8 +182,78 @@ class CanLink:
             raise can_error(self.description, kind, detail)
 
 
+class SlcanLine:
+    """SLCAN frames straight on python-can's serial port, without its per-byte overheads.
+
+    python-can's slcan ``send()`` drains the tty (tcdrain) after every frame, which waits
+    until the adapter has read the line: up to a whole adapter poll period (about 2 ms
+    measured against a 1 kHz pty node). Its ``recv()`` reads one byte per system call
+    (about 5 us each, 20 bytes per state frame) and with a read time-out waits that long
+    on every poll of an empty port. Here a frame is one ``os.write`` of its line (a full
+    output buffer for ``SERIAL_SEND_TIMEOUT_S`` is TX_BUFFER_FULL), and a read takes
+    everything waiting in one call, then splits it into lines. python-can still opens and
+    closes the channel (bit rate, O, C).
+    """
+
+    def __init__(self, port: Any) -> None:
+        self.port = port
+        self.fd: int = port.fileno()  # pyserial opens it O_NONBLOCK
+        self._buf = b""
+        self._lines: list[bytes] = []
+
+    def write(self, frame_id: int, data: bytes) -> None:
+        line = b"t%03X%d%s\r" % (frame_id, len(data), data.hex().upper().encode())
+        end = time.monotonic() + SERIAL_SEND_TIMEOUT_S
+        while line:
+            try:
+                line = line[os.write(self.fd, line):]
+            except BlockingIOError:
+                pass
+            if line and (time.monotonic() >= end or not select.select(
+                    (), (self.fd,), (), max(0.0, end - time.monotonic()))[1]):
+                raise OSError(errno.ENOBUFS, "serial output buffer full (the adapter is "
+                              f"not reading) for {SERIAL_SEND_TIMEOUT_S * 1e3:g} ms")
+
+    def read(self, timeout_s: float) -> can.Message | None:
+        while True:
+            while self._lines:
+                msg = _slcan_message(self._lines.pop())
+                if msg is not None:
+                    return msg
+            try:
+                chunk = os.read(self.fd, 65536)
+            except BlockingIOError:
+                chunk = b""
+            if chunk:
+                lines = (self._buf + chunk).replace(b"\a", b"\r").split(b"\r")
+                self._buf = lines.pop()
+                self._lines = lines[::-1]
+                continue
+            if timeout_s <= 0.0 or not select.select((self.fd,), (), (), timeout_s)[0]:
+                return None
+            timeout_s = 0.0
+
+
+def _slcan_message(line: bytes) -> can.Message | None:
+    """A received SLCAN line as a frame; None for acknowledgements (z, Z, empty)."""
+    kind = line[:1]
+    if kind == b"t" or kind == b"T":
+        n = 4 if kind == b"t" else 9
+        dlc = int(line[n:n + 1], 16)
+        return can.Message(arbitration_id=int(line[1:n], 16), is_extended_id=kind == b"T",
+                           data=bytes.fromhex(line[n + 1:n + 1 + 2 * dlc].decode()),
+                           timestamp=time.time(), channel="slcan0")
+    if kind == b"r" or kind == b"R":
+        n = 4 if kind == b"r" else 9
+        return can.Message(arbitration_id=int(line[1:n], 16), is_extended_id=kind == b"R",
+                           is_remote_frame=True, dlc=int(line[n:n + 1], 16),
+                           timestamp=time.time(), channel="slcan0")
+    return None
+
+
 def _send_fault_kind(exc: BaseException) -> FaultKind:
-    if isinstance(exc, OSError) and exc.errno == errno.ENOBUFS:
+    if isinstance(exc, OSError) and exc.errno == errno.ENOBUFS \
+            or isinstance(exc, serial.SerialTimeoutException):
         return FaultKind.TX_BUFFER_FULL
     text = str(exc).lower()
     if "buffer full" in text or "no buffer space" in text:

@@ -3,8 +3,14 @@
 from __future__ import annotations
 
 import itertools
+import signal
+import subprocess
+import sys
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from control.config import load_config
@@ -13,11 +19,13 @@ from hal.adapter import ArmAdapter
 from hal.can_backend import CanBackend
 from hal.clock import PacedClock, SteppedClock
 from hal.loop import ControlLoop, LoopResult, LoopSettings
+from hal.realtime import NONE, RealtimeOptions, RealtimeSession
 from hal.session import RunSpec, SessionResult, run_session
 from hal.url import open_backend
 from tests.hal.can_peer import Inject, PeerArm, SlcanPty, VirtualPort
 
 _names = itertools.count()
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @contextmanager
@@ -56,8 +64,9 @@ def run_apd(url: str, duration_s: float, stepped: bool = True, max_stale: int = 
     return run_session(spec, controller, adapter, config)
 
 
-def loop_apd(url: str, duration_s: float, stepped: bool = True,
-             max_stale: int = 10) -> tuple[LoopResult, CanBackend, dict[str, Any]]:
+def loop_apd(url: str, duration_s: float, stepped: bool = True, max_stale: int = 10,
+             period_s: float | None = None, realtime: RealtimeOptions = NONE,
+             ) -> tuple[LoopResult, CanBackend, dict[str, Any]]:
     """Like run_apd, but with the backend in hand: (loop result, closed backend, arrays)."""
     config = load_config()
     clock = SteppedClock() if stepped else PacedClock()
@@ -65,11 +74,99 @@ def loop_apd(url: str, duration_s: float, stepped: bool = True,
     assert isinstance(backend, CanBackend)
     adapter = ArmAdapter(config.controller.setpoint_rad, config.robot.params.link_lengths_m)
     loop = ControlLoop(backend, make_regulator("apd", config, true_payload_kg=0.0), adapter,
-                       clock, LoopSettings(config.simulation.period_s, duration_s, max_stale))
+                       clock, LoopSettings(period_s or config.simulation.period_s, duration_s,
+                                           max_stale))
     try:
         backend.configure()
-        result = loop.run()
+        with RealtimeSession(realtime):
+            result = loop.run()
     finally:
         backend.close()
     arrays = loop.recorder.arrays()
     return result, backend, arrays | adapter.derive(arrays)
+
+
+@contextmanager
+def firmware_virtual(lockstep: bool = True, initial_error_mm: float = 0.0,
+                     payload_kg: float = 0.0) -> Iterator[tuple[str, Any]]:
+    """firmware_sim's arm node on a fresh virtual bus, in a thread; yields (URL, NodeThread)."""
+    from firmware_sim.app import arm_node
+    from firmware_sim.arm_device import ArmSettings
+    from firmware_sim.bus import CanPort
+    from firmware_sim.node import NodeSettings, NodeThread
+
+    name = f"rtloop-fw-{next(_names)}"
+    port = CanPort.open(f"virtual://{name}")
+    node = arm_node(port, arm=ArmSettings(payload_kg=payload_kg,
+                                          initial_error_mm=initial_error_mm or None),
+                    node=NodeSettings(lockstep=lockstep))
+    thread = NodeThread(node).start()
+    try:
+        yield f"virtual://{name}", thread
+    finally:
+        thread.stop()
+        port.close()
+
+
+def realtime_available() -> bool:
+    """True if this process may use SCHED_FIFO (root or CAP_SYS_NICE) and chrt exists."""
+    try:
+        return subprocess.run(["chrt", "-f", "50", "true"], capture_output=True).returncode == 0
+    except OSError:
+        return False
+
+
+#: the host loop and the firmware node each on its own CPU at SCHED_FIFO 50: two 1 kHz paced
+#: loops on a loaded 2-core machine otherwise starve each other (see test_can_firmware.py)
+HOST_RT = RealtimeOptions(fifo_priority=50, cpu=0, lock_memory=False)
+FIRMWARE_RT = ("chrt", "-f", "50", "taskset", "-c", "1")
+
+
+@dataclass
+class FirmwareProcess:
+    """``rtloop firmware --slcan-pty ...`` running as a subprocess."""
+
+    proc: subprocess.Popen[str]
+    path: str
+    started_s: float  # time.monotonic() when its start line was read
+
+    @property
+    def url(self) -> str:
+        return f"slcan://{self.path}"
+
+    def stop(self) -> str:
+        """SIGTERM, wait, and return everything it printed (its end-of-run report)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+        try:
+            out, _ = self.proc.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            out, _ = self.proc.communicate()
+        return out
+
+
+@contextmanager
+def firmware_slcan(*args: str, prefix: tuple[str, ...] = ()) -> Iterator[FirmwareProcess]:
+    """The firmware node as an SLCAN adapter on a pty, in its own process.
+
+    ``prefix``: a command to run it under (e.g. ``chrt -f 50 taskset -c 1``).
+    """
+    proc = subprocess.Popen([*prefix, sys.executable, "-m", "tools.cli", "firmware",
+                             "--slcan-pty", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+    assert proc.stdout is not None
+    fw: FirmwareProcess | None = None
+    try:
+        first = proc.stdout.readline()
+        assert first.startswith("slcan pty: "), first + proc.stdout.read()
+        second = proc.stdout.readline()
+        assert second.startswith("firmware: "), second
+        fw = FirmwareProcess(proc, first.split(": ", 1)[1].strip(), time.monotonic())
+        yield fw
+    finally:
+        if fw is not None:
+            fw.stop()
+        elif proc.poll() is None:
+            proc.kill()
+            proc.wait()
