@@ -73,6 +73,10 @@ class SimBackend(Backend):
 
     @classmethod
     def parse_url(cls, parsed: ParsedUrl) -> SimSettings:
+        if parsed.target == "agv":  # the AGV model lives in hal.sim_agv
+            from hal.sim_agv import parse_agv_url
+
+            return parse_agv_url(parsed)  # type: ignore[return-value]
         o = Options(parsed, cls.GRAMMAR)
         if parsed.target not in MODELS:
             raise o.error(f"unknown model {parsed.target!r}: expected one of {list(MODELS)}")
@@ -96,6 +100,14 @@ class SimBackend(Backend):
             raise o.error("stale_cycles needs stale_at_s")
         o.finish()
         return s
+
+    def __new__(cls, settings: SimSettings, clock: Clock, config: Config | None = None
+                ) -> SimBackend:
+        if not isinstance(settings, SimSettings):  # sim://agv: see hal.sim_agv
+            from hal.sim_agv import AgvSimBackend
+
+            return AgvSimBackend(settings, clock, config)  # type: ignore[return-value]
+        return super().__new__(cls)
 
     def __init__(self, settings: SimSettings, clock: Clock, config: Config | None = None) -> None:
         super().__init__(PlantShape(n_joints=3), f"sim://{settings.model}")

@@ -1,0 +1,122 @@
+"""``sim://agv`` - the simulated AGV of ``firmware_sim`` behind the HAL, in-process.
+
+Grammar::
+
+    sim://agv?track=MANIFEST[&obstacles=M,M...][&seed=N][&shape=line|bend|stadium]
+             [&start_m=M][&wheel_error_pct=P][&wheelbase_error_pct=P][&slip_std=S]
+             [&substeps=N]
+
+The two wheels are reported as joints (position_rad: encoder shaft angles, velocity_rad_s:
+shaft speeds) and the four reading heads as ``heads``; ``Command.wheel_velocity_rad_s``
+sets the shaft speeds (ZOH). ``read()`` first advances the plant to the clock's ``now()``
+in ``substeps`` per elapsed period of 10 ms. The forward range sensor has no HAL field yet:
+it is offered as the attribute ``range_m`` (in-process only; see docs/agv-vehicle.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from hal.backend import Backend
+from hal.clock import Clock
+from hal.records import Command, HeadSample, Measurement, PlantShape
+from hal.url import Options, ParsedUrl
+
+GRAMMAR = ("sim://agv?track=MANIFEST[&obstacles=M,M...][&seed=N][&shape=line|bend|stadium]"
+           "[&start_m=M][&wheel_error_pct=P][&wheelbase_error_pct=P][&slip_std=S][&substeps=N]")
+SUBSTEP_S = 0.0025
+
+
+@dataclass(frozen=True)
+class AgvSimSettings:
+    track: str
+    obstacles_m: tuple[float, ...] = ()
+    seed: int = 0
+    shape: str | None = None
+    start_m: float = 0.3
+    wheel_error_pct: float = 1.5
+    wheelbase_error_pct: float = 2.0
+    slip_std: float = 0.005
+
+
+def parse_agv_url(parsed: ParsedUrl) -> AgvSimSettings:
+    o = Options(parsed, GRAMMAR)
+    track = o._get("track")
+    if not track:
+        raise o.error("option 'track' (the manifest path) is required")
+    obstacles: tuple[float, ...] = ()
+    text = o._get("obstacles")
+    if text:
+        try:
+            obstacles = tuple(float(v) for v in text.split(","))
+        except ValueError:
+            raise o.error(f"obstacles={text!r}: expected metres like 3.5,7") from None
+    s = AgvSimSettings(
+        track=track, obstacles_m=obstacles,
+        seed=o.integer("seed", 0, 0, 2**63 - 1, "seed"), shape=o._get("shape"),
+        start_m=o.number("start_m", 0.3, 0.0, 1e4, "m") or 0.3,
+        wheel_error_pct=o.number("wheel_error_pct", 1.5, -10.0, 10.0, "%") or 0.0,
+        wheelbase_error_pct=o.number("wheelbase_error_pct", 2.0, -10.0, 10.0, "%") or 0.0,
+        slip_std=o.number("slip_std", 0.005, 0.0, 0.2, "") or 0.0)
+    o.finish()
+    return s
+
+
+class AgvSimBackend(Backend):
+    GRAMMAR = GRAMMAR
+
+    def __init__(self, settings: AgvSimSettings, clock: Clock, config: object = None) -> None:
+        super().__init__(PlantShape(n_joints=2, n_heads=4, n_wheels=2), "sim://agv")
+        from agv.manifest import load_manifest
+        from firmware_sim.agv_mission import MissionSpec
+        from firmware_sim.agv_vehicle import OdometryErrors
+
+        self.settings, self.clock = settings, clock
+        e = settings.wheel_error_pct / 100
+        self.spec = MissionSpec(load_manifest(settings.track), None, settings.obstacles_m,
+                                shape=settings.shape, start_s_m=settings.start_m,
+                                errors=OdometryErrors(1 + e, 1 - e,
+                                                      1 + settings.wheelbase_error_pct / 100,
+                                                      settings.slip_std), seed=settings.seed)
+        self.plant = None
+        self.range_m = math.inf
+        self._t = 0.0
+        self._seq = 0
+
+    def _on_configure(self) -> None:
+        from firmware_sim.agv_mission import Mission
+
+        self.mission = Mission(self.spec)  # world and plant; its navigator is unused here
+        self.plant = self.mission.plant
+        self._t = self.clock.now()
+
+    def _advance(self) -> None:
+        now = self.clock.now()
+        assert self.plant is not None
+        while now - self._t >= SUBSTEP_S - 1e-12:
+            self.plant.advance(SUBSTEP_S, 1)
+            self._t += SUBSTEP_S
+
+    def _on_deactivate(self) -> None:
+        if self.plant is not None:
+            self.plant.base.stop()
+
+    def _on_close(self) -> None:
+        self.plant = None
+
+    def _read(self) -> Measurement:
+        self._advance()
+        assert self.plant is not None
+        smp = self.plant.sense()
+        self.range_m = smp.range_m
+        self._seq += 1
+        heads = tuple(HeadSample(*h) for h in smp.heads)
+        return Measurement(self.clock.now(), smp.wheel_rad, smp.wheel_rad_s, heads, True,
+                           self._seq)
+
+    def _write(self, command: Command) -> None:
+        self._advance()
+        assert self.plant is not None
+        left, right = command.wheel_velocity_rad_s
+        self.plant.base.set_shaft_speeds(left, right)
