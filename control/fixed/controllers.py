@@ -31,10 +31,11 @@ from __future__ import annotations
 from typing import NamedTuple
 
 from control.fixed.derive import Constant, Derivation
-from control.fixed.qformat import INT32_MAX, INT64_MAX, Saturations, sat32
+from control.fixed.qformat import INT32_MAX, INT32_MIN, INT64_MAX, Saturations, sat32
 from control.fixed.settings import FixedConfigError
 
 _INT32_ABS = 1 << 31
+_MIN32, _MAX32 = INT32_MIN, INT32_MAX  # the common in-range test is inlined; sat32 counts
 _PRODUCT = 1 << 62  # the largest |a b| of two int32 words
 
 
@@ -94,6 +95,9 @@ class _Law:
         self.kd = tuple(const_term(d.c(f"kd[{i}]"), 0, t) for i in range(3))
         self.limits = d.torque_limit_units
         self.cos_table, self.phase = d.cos_table, d.phase
+        lo = d.cos_table.low_bits
+        self._trig = (d.cos_table.values, lo, (1 << lo) - 1, 1 << (lo - 1),
+                      d.phase.counts_per_rev, d.phase.mult)
         cos_frac = d.fmt("cos").frac_bits
         self.g = None if gravity is None else tuple(const_term(b, cos_frac, t) for b in gravity)
         self.bounds = [[k.bound, kd.bound] + ([] if self.g is None else [self.g[0].bound,
@@ -105,15 +109,29 @@ class _Law:
             prove_sum(f"torque accumulator of joint {i + 1}", b + extra + [self.half_t])
 
     def _cosines(self, q: tuple[int, ...], sat: Saturations) -> tuple[int, int]:
-        cos, phase = self.cos_table.cos, self.phase.phase
-        return cos(phase(q[1], sat), sat), cos(phase(sat32(q[1] + q[2], sat), sat), sat)
+        """(cos q2, cos(q2 + q3)) in Q.C: CosTable.cos of PhaseConverter.phase, inlined."""
+        q2, q23 = q[1], q[1] + q[2]
+        if not _MIN32 <= q23 <= _MAX32:
+            q23 = sat32(q23, sat)
+        if not self.phase.exact:
+            cos, phase = self.cos_table.cos, self.phase.phase
+            return cos(phase(q2, sat), sat), cos(phase(q23, sat), sat)
+        # (b - a) l < 2^31 2^(32-b) <= 2^58: no overflow; the phase is exact for N = 2^n
+        vals, lo, mask, half, n, mult = self._trig
+        p2 = (q2 % n) * mult & 0xFFFFFFFF
+        p23 = (q23 % n) * mult & 0xFFFFFFFF
+        i, j = p2 >> lo, p23 >> lo
+        a, b = vals[i], vals[j]
+        return (a + (((vals[i + 1] - a) * (p2 & mask) + half) >> lo),
+                b + (((vals[j + 1] - b) * (p23 & mask) + half) >> lo))
 
     def _pd(self, q: tuple[int, ...], v: tuple[int, ...],
             sat: Saturations) -> tuple[list[int], list[int]]:
         """(q~ in counts, -kp q~ - kd v in Q.T) per joint."""
-        e = [sat32(qi - q0, sat) for qi, q0 in zip(q, self.q0)]
-        acc = [-((kp.raw * ei + kp.half) >> kp.shift) - ((kd.raw * vi + kd.half) >> kd.shift)
-               for kp, kd, ei, vi in zip(self.kp, self.kd, e, v)]
+        e = [x if _MIN32 <= (x := qi - q0) <= _MAX32 else sat32(x, sat)
+             for qi, q0 in zip(q, self.q0)]
+        acc = [-((kr * ei + kh) >> ks) - ((dr * vi + dh) >> ds)
+               for (kr, ks, kh, _), (dr, ds, dh, _), ei, vi in zip(self.kp, self.kd, e, v)]
         return e, acc
 
     def _add_gravity(self, acc: list[int], c2: int, c23: int) -> None:
@@ -127,7 +145,9 @@ class _Law:
         u, flags = [], []
         t, half = self.t, self.half_t
         for a, lim in zip(acc, self.limits):
-            x = sat32((a + half) >> t, sat)
+            x = (a + half) >> t
+            if not _MIN32 <= x <= _MAX32:
+                x = sat32(x, sat)
             if x > lim:
                 u.append(lim)
                 flags.append(1)
@@ -270,17 +290,24 @@ class FixedAPD(_Law):
 
         x~ = r q~ (Q27 rad), d = 1 + 2 x~^T x~ (Q30), scale = 2/d = (2^60 + d/2) // d (Q29).
         """
-        r, sq, w, gv, yt, dm = self.r, self.sq, self.w, self.gv, self.y, self.dm
-        x = [sat32((r.raw * ei + r.half) >> r.shift, sat) for ei in e]
-        sumsq = sum((xi * xi + sq.half) >> sq.shift for xi in x)
-        d = self.one + 2 * sumsq
+        rr, rs, rh, _ = self.r
+        _, qs, qh, _ = self.sq
+        _, ws, wh, _ = self.w
+        gr, gs, gh, _ = self.gv
+        _, ys, yh, _ = self.y
+        dr, ds, dh, _ = self.dm
+        x = [xi if _MIN32 <= (xi := (rr * ei + rh) >> rs) <= _MAX32 else sat32(xi, sat)
+             for ei in e]
+        d = self.one + 2 * (((x[0] * x[0] + qh) >> qs) + ((x[1] * x[1] + qh) >> qs)
+                            + ((x[2] * x[2] + qh) >> qs))
         scale = (self.scale_num + (d >> 1)) // d  # both > 0: C's truncating / is floor here
         y = 0
         for xi, vi, ebi in zip(x, v, eb):
-            s = sat32(((scale * xi + w.half) >> w.shift) + ((gv.raw * vi + gv.half) >> gv.shift),
-                      sat)
-            y += (ebi * s + yt.half) >> yt.shift
-        return (dm.raw * sat32(y, sat) + dm.half) >> dm.shift
+            s = ((scale * xi + wh) >> ws) + ((gr * vi + gh) >> gs)
+            if not _MIN32 <= s <= _MAX32:
+                s = sat32(s, sat)
+            y += (ebi * s + yh) >> ys
+        return (dr * sat32(y, sat) + dh) >> ds
 
 
 def _count(total: int, sat: Saturations) -> int:
