@@ -107,7 +107,8 @@ def render_c(d: Derivation, with_table: bool = False) -> str:
            f"#define RTLOOP_COUNTS_PER_REV {d.fixed.counts_per_rev}",
            f"#define RTLOOP_TORQUE_UNIT_NM {d.fixed.torque_unit_nm!r}  /* per LSB */",
            f"#define RTLOOP_PHASE_MULT {d.phase.mult}",
-           f"#define RTLOOP_PHASE_SHIFT {d.phase.shift}"]
+           f"#define RTLOOP_PHASE_SHIFT {d.phase.shift}",
+           f"#define RTLOOP_TRIG_TABLE_BITS {d.cos_table.table_bits}"]
     out += [f"#define {_c_name('frac_' + k)} {d.formats[k].frac_bits}  /* {v} */"
             for k, v in r["formats"].items()]
     for k, c in r["constants"].items():
