@@ -161,7 +161,8 @@ def _formats(config: Config, fx: FixedConfig, r: float, src: str) -> dict[str, Q
     payload_raw = fx.max_payload_kg * 2**fx.payload_frac_bits
     if payload_raw > INT32_MAX:
         raise FixedConfigError(
-            f"{src}: [fixed] max_payload_kg = {fx.max_payload_kg:g} kg does not fit Q.{fx.payload_frac_bits} "
+            f"{src}: [fixed] max_payload_kg = {fx.max_payload_kg:g} kg does not fit "
+            f"Q.{fx.payload_frac_bits} "
             f"in an int32 (at most {INT32_MAX / 2**fx.payload_frac_bits:.4g} kg); lower "
             "payload_frac_bits or max_payload_kg")
     eb_max = sum(params.b_slope_per_kg) / fx.torque_unit_nm * 1.001

@@ -45,8 +45,9 @@ class Saturations:
         self.count = 0
 
 
-# The functions below are the step's whole arithmetic. Each one checks its own result
-# (no nested calls: they run ~100 times per control step in Python).
+# Checked arithmetic: each function checks its own result against its C word. The cos
+# table and the QFormat methods use them; the integer steps inline the products whose
+# overflow the formats make impossible (proven at construction, see controllers.py).
 
 def sat32(x: int, sat: Saturations) -> int:
     """x saturated to int32_t."""
@@ -211,8 +212,8 @@ class QFormat:
         else:
             i = math.floor(math.ldexp(x, self.frac_bits) + 0.5)
         if not self.fits(i) and sat is None:
-            raise OverflowError(f"{x!r} does not fit {self.name}: range "
-                                f"[{self.to_float(self.min_int)!r}, {self.to_float(self.max_int)!r}]")
+            lo, hi = self.to_float(self.min_int), self.to_float(self.max_int)
+            raise OverflowError(f"{x!r} does not fit {self.name}: range [{lo!r}, {hi!r}]")
         return self.saturate(i, sat) if sat is not None else i
 
     def to_float(self, i: int) -> float:

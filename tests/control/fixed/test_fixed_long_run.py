@@ -54,7 +54,8 @@ def _run(disturbance_nm: tuple[float, float, float]) -> dict[str, np.ndarray]:
     for k in range(3):
         dq = np.zeros(3)
         dq[k] = 1e-6
-        g[:, k] = (np.array(arm.gravity(tuple(q0 + dq))) - np.array(arm.gravity(tuple(q0 - dq)))) / 2e-6
+        up, down = arm.gravity(tuple(q0 + dq)), arm.gravity(tuple(q0 - dq))
+        g[:, k] = (np.array(up) - np.array(down)) / 2e-6
     binv = np.linalg.inv(b0)
     a = np.block([[np.zeros((3, 3)), np.eye(3)], [-binv @ g, np.zeros((3, 3))]])
     ctrl = make_fixed_regulator("apd", CONFIG)
