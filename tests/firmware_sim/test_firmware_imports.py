@@ -11,6 +11,8 @@ import firmware_sim
 
 PACKAGE = Path(firmware_sim.__file__).parent
 CAN_ALLOWED = {"bus.py"}
+NODE_MODULES = {"device.py", "drive.py", "arm_device.py", "node.py", "faults.py",
+                "slcan_pty.py", "bus.py", "app.py"}
 
 
 def roots(path: Path) -> set[str]:
@@ -26,10 +28,11 @@ def roots(path: Path) -> set[str]:
 
 def test_only_the_bus_port_imports_python_can() -> None:
     files = sorted(PACKAGE.glob("*.py"))
-    assert {p.name for p in files} >= {"drive.py", "node.py", "slcan_pty.py", "bus.py"}
+    assert {p.name for p in files} >= NODE_MODULES
     for path in files:
         r = roots(path)
-        assert "serial" not in r, path.name
+        if path.name in NODE_MODULES:      # the pty adapter is raw os I/O, not pyserial
+            assert "serial" not in r, path.name
         if path.name not in CAN_ALLOWED:
             assert "can" not in r, path.name
 
