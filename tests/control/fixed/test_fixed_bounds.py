@@ -7,6 +7,8 @@ dequantized state; see control/fixed/bounds.py for the derivation of each bound.
 
 from __future__ import annotations
 
+import math
+
 from hypothesis import given, settings
 
 from control.adaptive_pd import APDState
@@ -102,3 +104,22 @@ def test_the_bounds_are_not_vacuous_near_the_set_point():
     _, _, nxt = law.step(state, q, (0, 0, 0))
     dm = (state.payload - nxt.payload) * PAYLOAD_FMT.lsb
     assert abs(dm) > 100 * increment_bound(D, q, (0, 0, 0))
+
+
+PDS_FLOAT, PDS_FIXED = _float("pd_setpoint"), make_fixed_regulator("pd_setpoint", CONFIG)
+PDX_FLOAT = make_regulator("pd_exact", CONFIG, true_payload_kg=0.0, setpoint_rad=Q0_RAD)
+PDX_FIXED = make_fixed_regulator("pd_exact", CONFIG, 0.0)
+TRUE_0KG = KNOWN  # the arm without payload: b = b_0kg, the known part of the APD
+
+
+@settings(max_examples=200, deadline=None)
+@given(positions, velocities)
+def test_pd_setpoint_and_pd_exact_are_within_the_derived_bounds(q, v):
+    m = _measurement(q, v)
+    at_q0 = (math.cos(Q0_RAD[1]), math.cos(Q0_RAD[1] + Q0_RAD[2]))
+    for flt, fix, gravity, cos in ((PDS_FLOAT, PDS_FIXED, NOMINAL, at_q0),
+                                   (PDX_FLOAT, PDX_FIXED, TRUE_0KG, None)):
+        u_fix, _, _ = fix.law.step(fix.law.initial_state(), q, v)
+        cmd, _ = flt.step(flt.initial_state(m), m, D.period_s)
+        for uf, ux, b in zip(cmd.torque_nm, u_fix, torque_bounds(D, q, v, gravity, cos=cos)):
+            assert abs(ux - uf / UNIT) <= b
