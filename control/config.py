@@ -72,6 +72,7 @@ class Config:
     controller: ControllerConfig
     tracking: TrackingConfig
     simulation: SimulationConfig
+    fixed: Any = None  # control.fixed.FixedConfig: the [fixed] table of the integer controllers
 
 
 class _Table:
@@ -214,5 +215,10 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
         substeps=s.integer("substeps", 1, 1000, "RK4 steps per control period"),
     )
     s.finish()
+    # Imported here: control.fixed builds on this module.
+    from control.fixed.settings import fixed_config_from_dict
+
+    top.used.add("fixed")
+    fixed = fixed_config_from_dict(data.get("fixed"), source)
     top.finish()
-    return Config(source, robot, controller, tracking, simulation)
+    return Config(source, robot, controller, tracking, simulation, fixed)

@@ -23,9 +23,35 @@ REGULATORS: dict[str, str] = {
 }
 
 
+FIXED_SUFFIX = "_fixed"
+
+
+def regulator_names() -> list[str]:
+    """Every name make_regulator accepts: the float laws and their integer versions."""
+    from control.fixed import FIXED_REGULATORS
+
+    return sorted(REGULATORS) + sorted(n + FIXED_SUFFIX for n in FIXED_REGULATORS)
+
+
 def make_regulator(name: str, config: Config, true_payload_kg: float | None = None,
                    setpoint_rad: Vector | None = None) -> Any:
-    """A regulator by name (see REGULATORS); ``true_payload_kg`` is used only by pd_exact."""
+    """A regulator by name (see REGULATORS); ``true_payload_kg`` is used only by pd_exact.
+
+    A name ending in ``_fixed`` (``apd_fixed``, ``pd_fixed``, ...) is the integer
+    fixed-point version of the law (control.fixed), with the same float interface.
+    """
+    if name.endswith(FIXED_SUFFIX):
+        from control.fixed import FIXED_REGULATORS, make_fixed_regulator
+
+        base = name[: -len(FIXED_SUFFIX)]
+        if base not in FIXED_REGULATORS:
+            raise ValueError(f"controller {name!r} is unknown: choose one of {regulator_names()}")
+        if setpoint_rad is not None and tuple(setpoint_rad) != config.controller.setpoint_rad:
+            from dataclasses import replace
+
+            config = replace(config, controller=replace(config.controller,
+                                                        setpoint_rad=tuple(setpoint_rad)))
+        return make_fixed_regulator(base, config, true_payload_kg)
     c = config.controller
     q0 = c.setpoint_rad if setpoint_rad is None else tuple(setpoint_rad)
     nominal = config.robot.plant(c.nominal_payload_kg)
@@ -43,7 +69,7 @@ def make_regulator(name: str, config: Config, true_payload_kg: float | None = No
             nominal, c.nominal_payload_kg, c.kp, c.kd, c.gamma, c.beta, q0, lim),
     }
     if name not in builders:
-        raise ValueError(f"controller {name!r} is unknown: choose one of {sorted(builders)}")
+        raise ValueError(f"controller {name!r} is unknown: choose one of {regulator_names()}")
     return builders[name]()
 
 
