@@ -2,8 +2,8 @@
 
 ``AgvAdapter`` converts a HAL ``Measurement`` (wheel angles and speeds as the two joints,
 the four ``HeadSample``s) into ``agv.navigator.AgvInput`` and the navigator's wheel speeds
-into ``Command.wheel_velocity_rad_s``. The range sensor has no HAL field yet: the adapter
-reads the backend's ``range_m`` attribute when it has one (sim://agv), else no obstacle.
+into ``Command.wheel_velocity_rad_s``; ``Measurement.range_m`` is the forward range (None,
+no reading, is passed on as no obstacle seen: a plant without a range sensor cannot avoid).
 The loop stops (StopFlag, COMPLETED) once the navigator is done or aborted.
 """
 
@@ -32,7 +32,7 @@ class AgvAdapter:
 
     def to_controller(self, m: Measurement) -> AgvInput:
         heads = tuple(HeadSample(*h.as_tuple()) for h in m.heads)
-        rng = float(getattr(self.backend, "range_m", math.inf))
+        rng = math.inf if m.range_m is None else m.range_m
         return AgvInput(m.stamp_s, (m.position_rad[0], m.position_rad[1]),
                         (m.velocity_rad_s[0], m.velocity_rad_s[1]), heads, rng)
 

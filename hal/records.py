@@ -1,8 +1,8 @@
 """Records crossing the HAL: frozen, validated, SI units with the unit in the field name.
 
 ``Measurement`` carries what the plant reports at one sample: joint positions and velocities,
-the four track reading-head signals when the plant has them (the AGV), a monotonic stamp and a
-freshness flag. ``Command`` carries what the host sends: joint torques, or wheel speeds for
+the four track reading-head signals and the forward range reading when the plant has them (the
+AGV), a monotonic stamp and a freshness flag. ``Command`` carries what the host sends: joint torques, or wheel speeds for
 the AGV. A field a plant does not have is an empty tuple. Validation runs at construction and
 raises ``HalConfigError`` (a ``ValueError``) naming the field, the index and the value.
 """
@@ -61,6 +61,10 @@ class Measurement:
     heads: the four track reading heads (``HeadSample``), or empty when the plant has none.
     fresh: False when the backend has no new sample for this cycle and repeats the last one.
     sequence: the backend's sample counter (advances with every new sample).
+    range_m: forward range sensor, m: distance along the heading to the nearest obstacle ahead,
+        capped at the sensor's reach (a reading at the reach means nothing nearer; ``inf`` is
+        allowed for an unbounded reach). None = no reading: the plant has no range sensor, or
+        the sensor reported none for this sample. A consumer must not read None as "free".
     """
 
     stamp_s: float
@@ -69,6 +73,7 @@ class Measurement:
     heads: tuple[HeadSample, ...] = ()
     fresh: bool = True
     sequence: int = 0
+    range_m: float | None = None
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.stamp_s):
@@ -85,11 +90,16 @@ class Measurement:
         for i, h in enumerate(self.heads):
             if not isinstance(h, HeadSample):
                 raise HalConfigError(f"heads[{i}] = {h!r}: expected a HeadSample")
+        r = self.range_m
+        if r is not None and (isinstance(r, bool) or not isinstance(r, (int, float))
+                              or not r >= 0.0):
+            raise HalConfigError(f"range_m = {r!r}: expected a distance >= 0 m (inf allowed) "
+                                 "or None for no reading")
 
     def stale_copy(self) -> Measurement:
         """This sample repeated for a cycle without a new one (``fresh`` False)."""
         return Measurement(self.stamp_s, self.position_rad, self.velocity_rad_s,
-                           self.heads, False, self.sequence)
+                           self.heads, False, self.sequence, self.range_m)
 
 
 @dataclass(frozen=True, slots=True)

@@ -9,13 +9,12 @@ Grammar::
 The two wheels are reported as joints (position_rad: encoder shaft angles, velocity_rad_s:
 shaft speeds) and the four reading heads as ``heads``; ``Command.wheel_velocity_rad_s``
 sets the shaft speeds (ZOH). ``read()`` first advances the plant to the clock's ``now()``
-in ``substeps`` per elapsed period of 10 ms. The forward range sensor has no HAL field yet:
-it is offered as the attribute ``range_m`` (in-process only; see docs/agv-vehicle.md).
+in 2.5 ms substeps. The forward range sensor is ``Measurement.range_m`` (capped at the
+sensor's reach, ``VehicleConfig.range_max_m``).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from hal.backend import Backend
@@ -80,7 +79,6 @@ class AgvSimBackend(Backend):
                                                       1 + settings.wheelbase_error_pct / 100,
                                                       settings.slip_std), seed=settings.seed)
         self.plant = None
-        self.range_m = math.inf
         self._t = 0.0
         self._seq = 0
 
@@ -109,11 +107,10 @@ class AgvSimBackend(Backend):
         self._advance()
         assert self.plant is not None
         smp = self.plant.sense()
-        self.range_m = smp.range_m
         self._seq += 1
         heads = tuple(HeadSample(*h) for h in smp.heads)
         return Measurement(self.clock.now(), smp.wheel_rad, smp.wheel_rad_s, heads, True,
-                           self._seq)
+                           self._seq, smp.range_m)
 
     def _write(self, command: Command) -> None:
         self._advance()

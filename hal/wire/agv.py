@@ -1,4 +1,4 @@
-"""AGV frames: wheel speed command, the four reading heads and wheel odometry.
+"""AGV frames: wheel speed command, the four reading heads, wheel odometry and range sensor.
 
 Wire scales (from the DBC): wheel speeds int16 at 0.001 m/s (+-32.767 m/s); head levels one
 bit each; sync edge counters and wheel ticks are free-running unsigned counters (mod 256 and
@@ -11,6 +11,9 @@ drive at the edge, not at the 1 kHz frame instant) gives the mid-cell code bit e
 the edge falls between frames. ``sync_edges`` lets the host see how many edges happened:
 a delta of 1 per new latch is a complete serial read; a delta above 1 means code bits were
 missed (at 1 kHz this needs more than one cell per ms: 10 m/s at 1 cm cells).
+
+Range sensor: ``Distance`` in mm (uint16, 0.001 m, 0..65.535 m) to the nearest obstacle ahead,
+capped at the sensor's reach; ``Valid`` = 0 when the sensor has no reading (decoded as None).
 """
 
 from __future__ import annotations
@@ -33,7 +36,9 @@ _HEADS = require_signals(FRAMES["READING_HEADS"], (
     *(f"Head{h}{f}" for h in range(1, N_HEADS + 1) for f in _HEAD_FIELDS),
     *(f"Head{h}SyncEdges" for h in range(1, N_HEADS + 1))))
 _ODO = require_signals(FRAMES["WHEEL_ODOMETRY"], ("CRC", "Counter", "LeftTicks", "RightTicks"))
+_RANGE = require_signals(FRAMES["RANGE_SENSOR"], ("CRC", "Counter", "Valid", "Distance"))
 _SPEED_SCALE = _WHEEL.signals[2].scale
+_DISTANCE_SCALE = _RANGE.signals[3].scale
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,6 +78,14 @@ class WheelOdometry:
 
     left_ticks: int
     right_ticks: int
+    counter: int
+
+
+@dataclass(frozen=True, slots=True)
+class RangeReading:
+    """Decoded RANGE_SENSOR frame: distance ahead in m (None = no reading) and counter."""
+
+    distance_m: float | None
     counter: int
 
 
@@ -130,6 +143,21 @@ def decode_wheel_odometry(data: bytes | bytearray) -> WheelOdometry:
     """Tick counters and counter of a WHEEL_ODOMETRY payload (no E2E check)."""
     _, counter, left, right = CODECS["WHEEL_ODOMETRY"].unpack(data)
     return WheelOdometry(left, right, counter)
+
+
+def encode_range_sensor(distance_m: float | None, counter: int) -> bytes:
+    """RANGE_SENSOR payload; None sends Valid = 0 (no reading); strict: a distance outside
+    0..65.535 m (or NaN) raises ValueError."""
+    codec = CODECS["RANGE_SENSOR"]
+    if distance_m is None:
+        return codec.pack([0, raw_counter(_RANGE, counter), 0, 0])
+    return codec.pack([0, raw_counter(_RANGE, counter), 1, codec.to_raw(3, distance_m)])
+
+
+def decode_range_sensor(data: bytes | bytearray) -> RangeReading:
+    """Distance (m, None when Valid = 0) and counter of a RANGE_SENSOR payload (no E2E)."""
+    _, counter, valid, distance = CODECS["RANGE_SENSOR"].unpack(data)
+    return RangeReading(distance * _DISTANCE_SCALE if valid else None, counter)
 
 
 def wrap_ticks(ticks: int) -> int:

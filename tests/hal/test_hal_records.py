@@ -44,6 +44,15 @@ def test_agv_measurement_has_room_for_four_heads() -> None:
         HeadSample(1, 0, 0, 0, 256)
 
 
+def test_range_reading_is_carried_and_validated() -> None:
+    m = Measurement(1.0, (), (), range_m=0.75)
+    assert m.stale_copy().range_m == 0.75 and Measurement(1.0, (), ()).range_m is None
+    assert Measurement(1.0, (), (), range_m=math.inf).range_m == math.inf
+    for bad in (-0.1, math.nan, "1", True):
+        with pytest.raises(HalConfigError, match=r"range_m = .*: expected a distance >= 0 m"):
+            Measurement(1.0, (), (), range_m=bad)  # type: ignore[arg-type]
+
+
 def test_command_validation_and_shapes() -> None:
     with pytest.raises(ValueError, match=r"torque_nm\[1\]"):
         Command((0.0, math.nan))

@@ -98,7 +98,16 @@ def test_arm_bus_figures() -> None:
 def test_agv_bus_has_the_agv_frames_only() -> None:
     names = {p.name for p in bus_load(AGV_BUS).per_frame}
     assert names == {"CONTROL", "AGV_FAULT", "WHEEL_CMD", "READING_HEADS", "WHEEL_ODOMETRY",
-                     "HOST_HEARTBEAT", "AGV_HEARTBEAT"}
+                     "RANGE_SENSOR", "HOST_HEARTBEAT", "AGV_HEARTBEAT"}
+
+
+def test_agv_bus_figures() -> None:
+    load = bus_load(AGV_BUS)
+    # 1 kHz: WHEEL_CMD 115 + READING_HEADS 135 + WHEEL_ODOMETRY 115 + RANGE_SENSOR 95 bits;
+    # 10 Hz heartbeats 2 * 85; events 2 * 85 bits at 100 Hz
+    assert [frame_bits(n) for n in (6, 8, 4)] == [115, 135, 95]
+    assert load.average_fraction == pytest.approx((460_000 + 1_700 + 17_000) / 1e6)
+    assert load.worst_slot_fraction == pytest.approx((460 + 85 + 170) / 1000)
 
 
 def test_phase_offsets_decide_the_worst_slot() -> None:

@@ -28,6 +28,7 @@ DOCUMENTED = {
     "READING_HEADS": (0x210, "AGV_DRIVE", 8, 1,
                       E2E + HEADS + tuple(f"Head{h}SyncEdges" for h in range(1, 5))),
     "WHEEL_ODOMETRY": (0x211, "AGV_DRIVE", 6, 1, E2E + ("LeftTicks", "RightTicks")),
+    "RANGE_SENSOR": (0x212, "AGV_DRIVE", 4, 1, E2E + ("Valid", "Distance")),
     "HOST_HEARTBEAT": (0x700, "HOST", 3, 100, E2E + ("State",)),
     "ARM_HEARTBEAT": (0x701, "ARM_DRIVE", 3, 100, E2E + ("State",)),
     "AGV_HEARTBEAT": (0x702, "AGV_DRIVE", 3, 100, E2E + ("State",)),

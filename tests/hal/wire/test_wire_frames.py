@@ -20,6 +20,7 @@ from hal.wire import (
     decode_fault,
     decode_heartbeat,
     decode_joint_state,
+    decode_range_sensor,
     decode_reading_heads,
     decode_wheel_command,
     decode_wheel_odometry,
@@ -28,6 +29,7 @@ from hal.wire import (
     encode_fault,
     encode_heartbeat,
     encode_joint_state,
+    encode_range_sensor,
     encode_reading_heads,
     encode_torque_command,
     encode_wheel_command,
@@ -54,6 +56,23 @@ def test_reading_heads_round_trip(heads: list[HeadReading], counter: int) -> Non
 def test_wheel_odometry_round_trip(left: int, right: int, counter: int) -> None:
     got = decode_wheel_odometry(encode_wheel_odometry(left, right, counter))
     assert (got.left_ticks, got.right_ticks, got.counter) == (left, right, counter)
+
+
+@given(raw=st.one_of(st.none(), st.integers(0, 65535)), counter=counters)
+def test_range_sensor_round_trip_on_the_grid(raw: int | None, counter: int) -> None:
+    distance = None if raw is None else raw * 0.001
+    got = decode_range_sensor(encode_range_sensor(distance, counter))
+    assert got.counter == counter
+    if raw is None:
+        assert got.distance_m is None
+    else:
+        assert got.distance_m == pytest.approx(raw * 0.001, abs=1e-9)
+        assert round(got.distance_m / 0.001) == raw
+
+
+def test_range_sensor_no_reading_is_valid_zero() -> None:
+    assert CODECS["RANGE_SENSOR"].unpack(encode_range_sensor(None, 3))[1:] == [3, 0, 0]
+    assert CODECS["RANGE_SENSOR"].unpack(encode_range_sensor(0.0, 3))[1:] == [3, 1, 0]
 
 
 @given(left=st.integers(-32768, 32767), right=st.integers(-32768, 32767), counter=counters)
@@ -108,6 +127,10 @@ def test_fault_round_trip(node: str, code: FaultCode, active: bool, channel: int
     (lambda: encode_wheel_odometry(65536, 0, 0),
      r"WHEEL_ODOMETRY\.LeftTicks = 65536 ticks is outside \[0, 65535\]"),
     (lambda: encode_wheel_odometry(1.5, 0, 0), r"LeftTicks = 1\.5: must be an int"),
+    (lambda: encode_range_sensor(70.0, 0),
+     r"RANGE_SENSOR\.Distance = 70\.0 m is outside \[0, 65\.535\] m"),
+    (lambda: encode_range_sensor(-0.01, 0), r"RANGE_SENSOR\.Distance = -0\.01 m is outside"),
+    (lambda: encode_range_sensor(math.nan, 0), r"RANGE_SENSOR\.Distance = nan"),
     (lambda: encode_reading_heads([HeadReading(False, False, False, False, 256)] * 4, 0),
      r"READING_HEADS\.Head1SyncEdges = 256 edges is outside \[0, 255\]"),
     (lambda: encode_heartbeat("PLC", NodeState.IDLE, 0), r"node = 'PLC'"),

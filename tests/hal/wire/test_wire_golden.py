@@ -16,6 +16,7 @@ from hal.wire import (
     encode_fault,
     encode_heartbeat,
     encode_joint_state,
+    encode_range_sensor,
     encode_reading_heads,
     encode_torque_command,
 )
@@ -64,6 +65,14 @@ def test_reading_heads_golden() -> None:
     # byte 2 = head2 << 4 | head1 = 0x2D; byte 3 = head4 << 4 | head3 = 0xF0
     assert data[1:] == bytes.fromhex("0f 2d f0 07 ff 00 80")
     assert data[0] == compute_profile2_crc(b"\x00" + data[1:], 0x90)
+
+
+def test_range_sensor_golden() -> None:
+    # counter 6 | Valid << 4 = 0x16; 1.234 m -> 1234 mm = 0x04D2 (LE d2 04)
+    data = encode_range_sensor(1.234, 6)
+    assert data[1:] == bytes.fromhex("16 d204")
+    assert data[0] == compute_profile2_crc(b"\x00" + data[1:], 0xD7)  # DataIDList[6]
+    assert encode_range_sensor(None, 6)[1:] == bytes.fromhex("06 0000")
 
 
 def test_system_frames_golden() -> None:
