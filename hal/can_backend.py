@@ -49,6 +49,7 @@ missing/lost joint states, stale reads, polls, saturated commands, unknown frame
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -417,7 +418,7 @@ class CanBackend(Backend):
             if self._link.log is not None:
                 self._link.log.flush()
 
-    def _guard(self, send: Any) -> None:
+    def _guard(self, send: Callable[[], None]) -> None:
         try:
             send()
         except HalError:

@@ -109,10 +109,13 @@ step pytest "$PY" -m pytest -m vcan -p no:cacheprovider -v -rA \
 step candump_check "$PY" tests/vcan/candump.py "$OUT/pytest.candump.log"
 
 # --- MORE STEPS ----------------------------------------------------------------------------
-# Add the closed-loop run here; it gets its own capture in $OUT/<name>.candump.log. Example:
-#   step closed_loop "$PY" -m tools.cli run --hal socketcan://$CHANNEL --out "$OUT/closed_loop"
-#   step closed_loop_dbc "$PY" tests/vcan/candump.py --dbc hal/wire/rtloop.dbc \
-#       "$OUT/closed_loop.candump.log"
+# The closed loop over socketcan://vcan0 as two processes (rtloop firmware --lockstep and
+# rtloop run --controller apd --stepped, Fig. 4), with vcan0 recorded by candump; then every
+# captured frame is decoded against the DBC and the convergence is checked (docs/can-backend.md).
+step closed_loop bash tests/vcan/closed_loop.sh "$CHANNEL" "$OUT"
+step closed_loop_check "$PY" tests/vcan/check_closed_loop.py --dbc hal/wire/rtloop.dbc \
+    --candump "$OUT/closed_loop.candump.log" --host-log "$OUT/closed_loop.host.log" \
+    --run "$OUT/closed_loop.npz"
 # ---------------------------------------------------------------------------------------------
 
 ip -statistics link show "$CHANNEL"
