@@ -25,6 +25,14 @@ def summary_rows(r: SessionResult) -> list[tuple[str, str]]:
             rows.append((f"settling < {k}", _fmt(v, " s")))
         rows.append(("peak torque", _fmt(s["peak_torque_nm"], " N m")))
         rows.append(("payload estimate", _fmt(s["final_payload_estimate_kg"], " kg")))
+    link = s.get("link")
+    if link:
+        rows.append(("link frames", f"sent {link['frames_sent']}, received "
+                     f"{link['frames_received']}; states ok {link['state_ok']}, crc "
+                     f"{link['state_crc_error']}, repeated {link['state_repeated']}, wrong seq "
+                     f"{link['state_wrong_sequence']}, missing {link['missing']}"))
+        rows.append(("torque limit", f"{link['torque_saturated']} commands clipped to the "
+                     f"wire range" if link["torque_saturated"] else "not reached"))
     lat = t["lateness_us"]
     rows.append(("lateness p50/p99/p99.9/max",
                  " / ".join(_fmt(lat[k]) for k in ("p50", "p99", "p99.9", "max")) + " us"))

@@ -109,6 +109,9 @@ def run_session(spec: RunSpec, controller: Any, adapter: Adapter, config: Any = 
         timing = timing_stats(arrays, result.overruns, result.skipped_deadlines,
                               spec.loop.late_threshold_s)
         summary = adapter.summary(arrays)
+        counters = getattr(backend, "counters", None)  # link counters (CAN backends)
+        if callable(counters):
+            summary["link"] = counters()
         if writer is not None:
             writer.close({
                 "outcome": result.outcome.value, "message": result.message,

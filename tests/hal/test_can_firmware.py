@@ -112,8 +112,13 @@ def test_fig4_over_slcan_in_lockstep_reaches_the_sim_final_state(
     ref_err, ref_est, ref_q = _final(sim_fig4)
     # same final state as sim://, up to the wire's quantisation (2^20 counts/rev, 0.1 N m)
     assert np.abs(q - ref_q).max() < 1e-4 and abs(est - ref_est) < 0.05
-    # the transient (~3700 N m) is clipped at the wire's 3276.7 N m, not refused
+    # the transient (~3700 N m) is clipped at the wire's 3276.7 N m, not refused, and the
+    # summary says so; the link counters are in the log and the table
     assert meta["summary"]["peak_torque_nm"] > 3276.7
+    link = meta["summary"]["link"]
+    assert link["torque_saturated"] > 0 and link["state_ok"] == 3 * 5001
+    assert link["state_crc_error"] == link["missing"] == link["stale_reads"] == 0
+    assert "commands clipped to the wire range" in out and "link frames" in out
     assert "watchdog trips 0" in report and "bad E2E 0" in report
     assert frames.stat().st_size > 100_000
 
