@@ -153,7 +153,9 @@ def load_config(path: str | Path | None = None) -> Config:
         try:
             text = path.read_text()
         except OSError as exc:
-            raise ConfigError(f"cannot read configuration {str(path)!r}: {exc.strerror}") from exc
+            raise ConfigError(f"cannot read configuration {str(path)!r}: {exc.strerror}; give the "
+                              "path of a TOML file (without --config the paper's arm is used)"
+                              ) from exc
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

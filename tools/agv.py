@@ -5,7 +5,11 @@
   rtloop agv drive  --track M --destination-m D [--obstacle-at-m X] [--hal URL] [--out DIR]
 
 `track` writes DIR/track.json (the manifest) and DIR/tiles/*.svg (1:1 artwork);
-`decode` writes CSV `sample,state,position` (one row per sample).
+`decode` writes CSV `sample,state,position` (one row per sample); `drive` runs a mission.
+
+examples:
+  rtloop agv track --length-m 12 --q-m 0.01 --out out/track
+  rtloop agv drive --track out/track/track.json --destination-m 8 --obstacle-at-m 4 --out out/agv
 """
 
 from __future__ import annotations
@@ -110,17 +114,31 @@ def _float(name: str, text: str) -> float:
         raise ValueError(f"{name}: {text!r} is not a number of metres") from None
 
 
-TRACK = SimpleNamespace(HELP="design a code track: JSON manifest and 1:1 SVG tiles",
-                        add_arguments=_track_arguments, run=_track_run)
-DECODE = SimpleNamespace(HELP="decode sync/code head samples (CSV) to positions",
-                         add_arguments=_decode_arguments, run=_decode_run)
+TRACK = SimpleNamespace(
+    HELP="design a code track: JSON manifest and 1:1 SVG tiles",
+    EXAMPLES="""examples:
+  rtloop agv track --length-m 160 --q-m 0.01 --out out/track      # Petriu's 160 m at 1 cm: n = 14
+  rtloop agv track --length-m 12 --q-m 0.01 --closed --out out/loop
+  rtloop agv track --segments-m 12,3 --q-m 0.01 --poly best --out out/branch""",
+    add_arguments=_track_arguments, run=_track_run)
+DECODE = SimpleNamespace(
+    HELP="decode sync/code head samples (CSV) to positions",
+    EXAMPLES="""examples:
+  rtloop agv decode --manifest out/track/track.json --samples head.csv --direction +1
+  rtloop agv decode --manifest out/track/track.json --samples head.csv --out positions.csv
+
+The CSV has the header sync,code (and optionally direction), one sample per row, values 0/1;
+the output has one row sample,state,position per input row (position empty with no fix).""",
+    add_arguments=_decode_arguments, run=_decode_run)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="agv_action", required=True, metavar="ACTION")
     for name, target in ACTIONS.items():
         action = _resolve(target)
-        p = sub.add_parser(name, help=action.HELP, description=action.HELP)
+        p = sub.add_parser(name, help=action.HELP, description=action.HELP,
+                           epilog=getattr(action, "EXAMPLES", None),
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
         action.add_arguments(p)
         p.set_defaults(_agv_run=action.run)
 

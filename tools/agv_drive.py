@@ -13,6 +13,13 @@ import sys
 from pathlib import Path
 
 HELP = "run an AGV mission to D (in-process simulation or through a HAL URL)"
+EXAMPLES = """examples:
+  rtloop agv drive --track out/track/track.json --destination-m 8 --obstacle-at-m 4 --out out/agv
+  rtloop agv drive --track out/track/track.json --destination-m 8 \\
+      --hal "sim://agv?track=out/track/track.json&obstacles=4&seed=2" --out out/agv_hal
+  rtloop agv drive --track out/track/track.json --keyboard stdin     # type: D 8, P?, STOP
+
+Writes DIR/result.json and DIR/trajectory.png; prints each state change with the position."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

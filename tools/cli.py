@@ -44,7 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
             description=module.__doc__,
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
-        p.add_argument("--verbose", action="store_true", help="show tracebacks on errors")
+        # SUPPRESS: `rtloop --verbose CMD` must not be reset to False by the subparser
+        p.add_argument("--verbose", action="store_true", default=argparse.SUPPRESS,
+                       help="show tracebacks on errors")
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
     return parser
