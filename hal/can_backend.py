@@ -1,7 +1,8 @@
 """``socketcan://``, ``virtual://``, ``slcan://`` - the 3-joint arm drive on a CAN bus.
 
 The URL grammar is in ``hal.can_settings`` (``GRAMMAR``); frames are those of
-docs/wire-protocol.md (``hal.wire``). Only this module and ``hal.can_link`` import ``can``.
+docs/wire-protocol.md (``hal.wire``). Modules: ``hal.can_settings`` (URL grammar), ``hal.can_link`` (python-can: the only module
+importing ``can``), ``hal.can_receive`` (the receive half of a cycle), ``hal.can_faults``.
 
 Lifecycle (``hal.backend``):
 
@@ -50,34 +51,27 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from typing import Any
 
 from hal.backend import Backend, State
 from hal.can_faults import CanFaultError, FaultKind, can_error
 from hal.can_link import CanLink
+from hal.can_receive import N_JOINTS, CanCounters, CycleReceiver
 from hal.can_settings import GRAMMAR, CanSettings, parse_can_url
 from hal.clock import Clock
 from hal.errors import HalError
 from hal.records import Command, Measurement, PlantShape
 from hal.url import ParsedUrl
 from hal.wire import (
-    ARM_FAULT_ID,
     ARM_HEARTBEAT_ID,
     CONTROL_ID,
-    FRESH,
     HOST_HEARTBEAT_ID,
-    JOINT_STATE_IDS,
     TORQUE_CMD_ID,
     ControlRequest,
     ControlTarget,
-    E2EReceiver,
-    E2EStatus,
     FaultCode,
     NodeState,
-    decode_fault,
-    decode_heartbeat,
-    decode_joint_state,
     encode_control,
     encode_heartbeat,
     encode_torque_command,
@@ -86,30 +80,9 @@ from hal.wire import (
     saturate_torques_nm,
 )
 
-N_JOINTS = 3
 CONTROL_GAP_S = frame_spec("CONTROL").min_gap_ms * 1e-3
 HOST_HEARTBEAT_PERIOD_S = frame_spec("HOST_HEARTBEAT").cycle_ms * 1e-3
 FIRST_SAMPLE_TIMEOUT_S = 2.0
-_JOINT_OF_ID = {fid: j for j, fid in enumerate(JOINT_STATE_IDS)}
-_OWN_IDS = frozenset({TORQUE_CMD_ID, CONTROL_ID, HOST_HEARTBEAT_ID})
-_BAD_STATES = frozenset({NodeState.FAULT, NodeState.ESTOP})
-
-
-@dataclass
-class CanCounters:
-    """Frame counts of one backend since configure() (joint-state E2E totals are added)."""
-
-    frames_sent: int = 0
-    frames_received: int = 0
-    missing: int = 0            # joint states not received by a cycle's deadline
-    stale_reads: int = 0        # reads that returned the last measurement (fresh False)
-    polls: int = 0              # commands re-sent by read() (nothing sent since last read)
-    torque_saturated: int = 0   # commands clipped to the wire's torque range
-    drive_torque_limited: int = 0  # fresh samples with a TorqueLimited bit set by the drive
-    unknown_frames: int = 0     # frames with an ID this backend does not expect
-    bad_system_frames: int = 0  # heartbeat/fault frames failing their E2E check
-    heartbeats: int = 0         # valid ARM_HEARTBEAT frames
-    discarded: int = 0          # stale frames dropped unread at activate()
 
 
 class CanBackend(Backend):
@@ -128,17 +101,13 @@ class CanBackend(Backend):
         self.config = config
         self._deadline_s = settings.deadline_s(clock.paced)
         self._link: CanLink | None = None
-        self._new_receivers()
         self._reset_session()
-
-    def _new_receivers(self) -> None:
-        mdc = self.settings.max_delta_counter
-        self._rx = tuple(E2EReceiver.for_frame(fid, mdc) for fid in JOINT_STATE_IDS)
-        self._rx_fault = E2EReceiver.for_frame(ARM_FAULT_ID, 14)
-        self._rx_heartbeat = E2EReceiver.for_frame(ARM_HEARTBEAT_ID, 14)
 
     def _reset_session(self) -> None:
         self.stats = CanCounters()
+        s = self.settings
+        self._rx = CycleReceiver(self.description, s.counts_per_rev, s.max_delta_counter,
+                                 self.stats)
         self._tx_torque = self._tx_control = self._tx_heartbeat = 0
         self._held: tuple[float, ...] = (0.0,) * N_JOINTS
         self._sent_since_read = False
@@ -147,23 +116,25 @@ class CanBackend(Backend):
         self._sequence = 0
         self._t_control = -1.0
         self._t_heartbeat = -1.0
-        self.device_state: NodeState | None = None
-        self.device_fault: FaultCode | None = None
         self.torque_limited = False
+
+    @property
+    def device_state(self) -> NodeState | None:
+        """The drive's state from its last heartbeat (None before one arrived)."""
+        return self._rx.device_state
+
+    @property
+    def device_fault(self) -> FaultCode | None:
+        """The fault the drive reports latched (None if none, or cleared)."""
+        return self._rx.device_fault
 
     # --- public diagnostics ------------------------------------------------------------
     def counters(self) -> dict[str, int]:
         """Frame counters for the run summary (joint-state E2E totals over the 3 joints)."""
-        out = asdict(self.stats)
-        for name in ("initial", "ok", "ok_some_lost", "repeated", "wrong_sequence", "error",
-                     "lost_frames"):
-            out[f"state_{name}"] = sum(getattr(rx.counts, name) for rx in self._rx)
-        out["state_crc_error"] = out.pop("state_error")
-        return out
+        return asdict(self.stats) | self._rx.e2e_counts()
 
     # --- lifecycle hooks ---------------------------------------------------------------
     def _on_configure(self) -> None:
-        self._new_receivers()
         self._reset_session()
         self._link = CanLink(self.settings, self.description)
         self._link.open()
@@ -188,8 +159,7 @@ class CanBackend(Backend):
         # states that piled up while nobody read (a paced drive streams them) are stale: drop
         # them and restart the E2E sequence, so the first cycle reads the drive's present
         self.stats.discarded += link.discard_pending()
-        for rx in self._rx:
-            rx.reset()
+        self._rx.restart_sequence()
         self._enabled = True  # from here on the drive may be powered: always make it safe
         self._send_control(ControlRequest.ARM)
         self._send_control(ControlRequest.ENABLE)
@@ -246,43 +216,9 @@ class CanBackend(Backend):
         return self._measurement(samples, stamp)
 
     def _receive(self, wait_s: float) -> tuple[list[Any], float, int]:
-        """Frames until every joint has one or ``wait_s`` passed, then what is queued."""
-        link = self._link
-        assert link is not None
-        link.check_bus_state()
-        monotonic, now = time.monotonic, self.clock.now
-        deadline = monotonic() + wait_s
-        samples: list[Any] = [None] * N_JOINTS
-        seen = [False] * N_JOINTS
-        n_seen = 0
-        stamp = 0.0
-        fault: HalError | None = None
-        timeout = 0.0
-        while True:
-            msg = link.recv(timeout)
-            if msg is None:
-                if n_seen == N_JOINTS:
-                    break
-                timeout = deadline - monotonic()
-                if timeout <= 0.0:
-                    break
-                continue
-            t = now()
-            self.stats.frames_received += 1
-            j = _JOINT_OF_ID.get(msg.arbitration_id)
-            if j is not None and not msg.is_error_frame and not msg.is_remote_frame:
-                if not seen[j]:
-                    seen[j] = True
-                    n_seen += 1
-                if self._rx[j].check(msg.data) in FRESH:
-                    samples[j] = decode_joint_state(msg.data, j + 1, self.settings.counts_per_rev)
-                    stamp = t
-            else:
-                fault = fault or self._system_frame(msg)
-            timeout = 0.0 if n_seen == N_JOINTS else max(0.0, deadline - monotonic())
-        if fault is not None:
-            raise fault
-        return samples, stamp, n_seen
+        assert self._link is not None
+        return self._rx.receive(self._link, wait_s, self.clock.now,
+                                self.state is State.ACTIVE)
 
     def _measurement(self, samples: list[Any], stamp: float) -> Measurement:
         if None in samples:
@@ -303,40 +239,6 @@ class CanBackend(Backend):
                                  self._sequence)
         return self._last
 
-    def _system_frame(self, msg: Any) -> HalError | None:
-        """Handle a non-joint frame; the fault it reports (raised after the cycle), or None."""
-        link = self._link
-        assert link is not None
-        link.check_error_frame(msg)
-        fid, data = msg.arbitration_id, bytes(msg.data)
-        if fid == ARM_FAULT_ID:
-            if self._rx_fault.check(data) not in FRESH | {E2EStatus.WRONG_SEQUENCE}:
-                self.stats.bad_system_frames += 1
-                return None
-            report = decode_fault(data, "ARM_DRIVE")
-            if not report.active:
-                self.device_fault = None
-                return None
-            self.device_fault = report.code
-            if self.state is not State.ACTIVE:
-                return None
-            where = f"joint {report.channel}" if report.channel else "the unit"
-            return can_error(self.description, FaultKind.DEVICE_FAULT,
-                             f"the drive reports {report.code.name} on {where}")
-        if fid == ARM_HEARTBEAT_ID:
-            if self._rx_heartbeat.check(data) not in FRESH | {E2EStatus.WRONG_SEQUENCE}:
-                self.stats.bad_system_frames += 1
-                return None
-            self.stats.heartbeats += 1
-            self.device_state = decode_heartbeat(data, "ARM_DRIVE").state
-            if self.state is State.ACTIVE and self.device_state in _BAD_STATES:
-                return can_error(self.description, FaultKind.DEVICE_STATE,
-                                 f"the drive's heartbeat says {self.device_state.name}")
-            return None
-        if fid not in _OWN_IDS:
-            self.stats.unknown_frames += 1
-        return None
-
     # --- configure helpers -------------------------------------------------------------------
     def _wait_for_heartbeat(self, limit_s: float) -> None:
         end = time.monotonic() + limit_s
@@ -351,7 +253,7 @@ class CanBackend(Backend):
             msg = link.recv(min(left, 0.05))
             if msg is not None:
                 self.stats.frames_received += 1
-                fault = self._system_frame(msg)
+                fault = self._rx.system_frame(link, msg, active=False)
                 if fault is not None:
                     raise fault
 
