@@ -1,10 +1,13 @@
-"""Assemble the arm firmware node from validated settings (used by ``rtloop firmware``)."""
+"""Assemble the firmware node (arm or AGV) from validated settings (``rtloop firmware``)."""
 
 from __future__ import annotations
 
 from collections.abc import Iterable
+from pathlib import Path
 
 from control.config import Config, load_config
+from firmware_sim.agv_device import AgvDevice
+from firmware_sim.agv_mission import MissionSpec
 from firmware_sim.arm_device import ArmDevice, ArmSettings
 from firmware_sim.device import FramePort
 from firmware_sim.drive import DriveSettings
@@ -12,6 +15,8 @@ from firmware_sim.faults import FaultSpec
 from firmware_sim.node import FirmwareNode, NodeSettings, NodeStats
 
 LOCKSTEP_WATCHDOG_S = 0.25   # lockstep hosts may be slow (emulated VMs): wall-time watchdog
+AGV_PERIOD_S = 0.01          # the AGV's control period (agv_mission.MissionSpec.period_s)
+AGV_WATCHDOG_PERIODS = 5     # paced AGV watchdog: five command periods
 
 
 def arm_node(port: FramePort, *, arm: ArmSettings = ArmSettings(),
@@ -40,6 +45,46 @@ def arm_node(port: FramePort, *, arm: ArmSettings = ArmSettings(),
     return FirmwareNode(make, port, node, faults)
 
 
+def agv_spec(track: str | Path, *, obstacles_m: tuple[float, ...] = (), seed: int = 0,
+             shape: str | None = None, start_m: float = 0.3, wheel_error_pct: float = 1.5,
+             wheelbase_error_pct: float = 2.0, slip_std: float = 0.005) -> MissionSpec:
+    """The AGV world of a track manifest, with the defaults of ``sim://agv`` (same mission).
+
+    Raises ValueError (or OSError) naming a bad manifest, shape or error value.
+    """
+    from agv.manifest import load_manifest
+    from firmware_sim.agv_vehicle import OdometryErrors
+
+    e = wheel_error_pct / 100
+    errors = OdometryErrors(1 + e, 1 - e, 1 + wheelbase_error_pct / 100, slip_std)
+    return MissionSpec(load_manifest(track), None, tuple(obstacles_m), shape=shape,
+                       start_s_m=start_m, errors=errors, seed=seed)
+
+
+def agv_node(port: FramePort, spec: MissionSpec, *, drive: DriveSettings | None = None,
+             node: NodeSettings = NodeSettings(period_s=AGV_PERIOD_S),
+             faults: Iterable[FaultSpec] = ()) -> FirmwareNode:
+    """A node playing the AGV base (``AgvDevice``) behind ``port``.
+
+    Args:
+        spec: world and vehicle (``agv_spec``); its destination and navigator are unused.
+        drive: drive settings; None = defaults with the watchdog at ``AGV_WATCHDOG_PERIODS``
+            node periods paced, or ``LOCKSTEP_WATCHDOG_S`` in lockstep.
+        node: loop settings; lockstep steps ``period_s`` (the host's control period) per
+            fresh WHEEL_CMD.
+        faults: fault injection.
+    """
+    if drive is None:
+        drive = DriveSettings(watchdog_s=LOCKSTEP_WATCHDOG_S if node.lockstep
+                              else AGV_WATCHDOG_PERIODS * node.period_s)
+    settings = drive
+
+    def make(start_s: float) -> AgvDevice:
+        return AgvDevice(spec, settings, node.period_s, start_s)
+
+    return FirmwareNode(make, port, node, faults)
+
+
 def format_report(node: FirmwareNode, stats: NodeStats) -> list[str]:
     """Human-readable end-of-run summary: loop timing, frames, drive counters, events."""
     lines = [f"firmware: {stats.mode}, {stats.elapsed_s:.3f} s, {stats.ticks} ticks, "
@@ -52,13 +97,13 @@ def format_report(node: FirmwareNode, stats: NodeStats) -> list[str]:
     if stats.faults:
         lines.append("  injected: " + ", ".join(f"{k} {v}" for k, v in stats.faults.items()))
     device = node.device
-    if isinstance(device, ArmDevice):
+    if isinstance(device, (ArmDevice, AgvDevice)):
         c = device.drive.counts
         lines.append(f"  drive: final state {device.state.name}; commands fresh "
                      f"{c.commands_fresh}, applied {c.commands_applied}, repeated "
                      f"{c.commands_repeated}, wrong sequence {c.commands_wrong_sequence}, "
                      f"bad E2E {c.commands_bad_e2e}; watchdog trips {c.watchdog_trips}; "
-                     f"torque limited {c.torque_limited}; controls accepted "
+                     f"output limited {c.torque_limited}; controls accepted "
                      f"{c.controls_accepted}, rejected {c.controls_rejected}")
         lines += [f"  t={e.t_s:9.4f} s  {e.what}" for e in device.drive.events]
     return lines

@@ -1,15 +1,18 @@
-"""The arm drive unit's firmware logic: node states, latching command watchdog, torque clamp.
+"""A drive unit's firmware logic: node states, latching command watchdog, output clamp.
 
-Pure logic, no bus and no clock: frames go in with :meth:`ArmDrive.on_frame`, timers run
-in :meth:`ArmDrive.tick`, and :meth:`ArmDrive.torque_nm` is the torque the power stage
-applies at a given time. States are the DBC ``NodeState`` table::
+Pure logic, no bus and no clock: frames go in with :meth:`DriveUnit.on_frame`, timers run
+in :meth:`DriveUnit.tick`, and :meth:`DriveUnit.outputs` is what the power stage applies at
+a given time (joint torques for the arm, wheel surface speeds for the AGV). Which frames the
+unit speaks is its :class:`DriveProfile` (``ARM_PROFILE``, ``AGV_PROFILE``); ``ArmDrive`` is
+the unit with the arm's profile. States are the DBC ``NodeState`` table::
 
     INIT --boot--> IDLE --ARM--> ARMED --ENABLE--> ACTIVE
     IDLE/ARMED/ACTIVE --DISABLE--> IDLE
     any --ESTOP--> ESTOP (latched)     ACTIVE --watchdog/E2E errors/fault--> FAULT (latched)
     FAULT/ESTOP --CLEAR_FAULT--> IDLE  (then ARM and ENABLE again: the explicit re-arm)
 
-Watchdog (moteus-style, latching): entering ACTIVE starts it; only a TORQUE_CMD that passes
+Watchdog (moteus-style, latching): entering ACTIVE starts it; only a command (TORQUE_CMD,
+WHEEL_CMD) that passes
 the E2E check *and* advances the alive counter (status INITIAL, OK or OK_SOME_LOST) feeds it.
 A repeated counter, a counter jump beyond ``max_delta_counter``, a bad CRC or length (a wrong
 data ID is a bad CRC), heartbeats, CONTROL frames and remote frames never feed it. If no
@@ -21,16 +24,14 @@ WATCHDOG_TIMEOUT. Outside ACTIVE the torque is zero and the holding brake is on.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from firmware_sim.device import Frame, TxCounters
 from hal.wire import (
-    ARM_FAULT_ID,
-    ARM_HEARTBEAT_ID,
     CONTROL_ID,
     FRESH,
     HOST_HEARTBEAT_ID,
-    TORQUE_CMD_ID,
     TORQUE_MAX_NM,
     ControlRequest,
     ControlTarget,
@@ -40,12 +41,12 @@ from hal.wire import (
     NodeState,
     decode_control,
     decode_torque_command,
+    decode_wheel_command,
     encode_fault,
     encode_heartbeat,
     frame_spec,
 )
 
-NODE = "ARM_DRIVE"
 N_JOINTS = 3
 _HB = frame_spec("ARM_HEARTBEAT")
 _FAULT = frame_spec("ARM_FAULT")
@@ -98,6 +99,53 @@ class DriveSettings:
             _positive(name, getattr(self, name), "s")
 
 
+@dataclass(frozen=True)
+class DriveProfile:
+    """The frames one drive unit speaks (all DBC names) and the size of its output.
+
+    Args:
+        node: DBC node (ARM_DRIVE, AGV_DRIVE): CONTROL target, heartbeat and fault frames.
+        command_frame: the cyclic command that feeds the watchdog (TORQUE_CMD, WHEEL_CMD).
+        decode: command payload -> the outputs it sets (SI: N m, m/s).
+        n_outputs: number of outputs.
+        output_max: wire range of one output; the clamp is never wider.
+    """
+
+    node: str
+    command_frame: str
+    decode: Callable[[bytes], tuple[float, ...]]
+    n_outputs: int
+    output_max: float
+
+    @property
+    def target(self) -> ControlTarget:
+        return ControlTarget[self.node]
+
+    @property
+    def command_id(self) -> int:
+        return frame_spec(self.command_frame).frame_id
+
+    @property
+    def heartbeat_id(self) -> int:
+        return frame_spec(self.node.removesuffix("_DRIVE") + "_HEARTBEAT").frame_id
+
+    @property
+    def fault_id(self) -> int:
+        return frame_spec(self.node.removesuffix("_DRIVE") + "_FAULT").frame_id
+
+
+def _wheel_speeds(data: bytes) -> tuple[float, ...]:
+    cmd = decode_wheel_command(data)
+    return (cmd.left_speed_m_s, cmd.right_speed_m_s)
+
+
+ARM_PROFILE = DriveProfile("ARM_DRIVE", "TORQUE_CMD",
+                           lambda data: decode_torque_command(data).torques_nm, N_JOINTS,
+                           TORQUE_MAX_NM)
+AGV_PROFILE = DriveProfile("AGV_DRIVE", "WHEEL_CMD", _wheel_speeds, 2,
+                           frame_spec("WHEEL_CMD").signal("LeftSpeed").maximum)
+
+
 def _positive(name: str, value: float, unit: str) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)) \
             or not (math.isfinite(value) and value > 0.0):
@@ -130,20 +178,36 @@ class DriveCounts:
     statuses: dict[str, int] = field(default_factory=dict)
 
 
-class ArmDrive:
-    """State machine, watchdog and torque clamp of the three-joint arm drive."""
+class DriveUnit:
+    """State machine, watchdog and output clamp of one drive unit (arm by default).
 
-    def __init__(self, settings: DriveSettings, start_s: float) -> None:
+    Args:
+        settings: thresholds and timers (``torque_limit_nm`` is the arm's clamp).
+        start_s: node start time, s.
+        profile: the frames it speaks; ``ARM_PROFILE`` or ``AGV_PROFILE``.
+        limits: per-output clamp |u| <= limit; None = ``settings.torque_limit_nm`` (arm).
+    """
+
+    def __init__(self, settings: DriveSettings, start_s: float,
+                 profile: DriveProfile = ARM_PROFILE,
+                 limits: tuple[float, ...] | None = None) -> None:
+        lim = settings.torque_limit_nm if limits is None else limits
+        if len(lim) != profile.n_outputs or not all(x > 0 for x in lim):
+            raise ValueError(f"limits = {lim!r}: expected {profile.n_outputs} limits > 0 for "
+                             f"{profile.node} (inf for none)")
+        self.profile = profile
+        self._n = n = profile.n_outputs
+        self._cmd_id = profile.command_id
         self.settings = settings
         self.start_s = start_s
         self.state = NodeState.INIT
         self.fault: tuple[FaultCode, int] | None = None   # latched (code, channel)
         self.counts = DriveCounts()
         self.events: list[DriveEvent] = []
-        self.torque_limited: tuple[bool, ...] = (False,) * N_JOINTS
-        self._held_nm: tuple[float, ...] = (0.0,) * N_JOINTS
+        self.torque_limited: tuple[bool, ...] = (False,) * n
+        self._held_nm: tuple[float, ...] = (0.0,) * n
         self._deadline_s = -math.inf
-        self._cmd_rx = E2EReceiver.for_frame("TORQUE_CMD", settings.max_delta_counter)
+        self._cmd_rx = E2EReceiver.for_frame(profile.command_frame, settings.max_delta_counter)
         self._ctl_rx = E2EReceiver.for_frame("CONTROL", 14)
         self._hb_rx = E2EReceiver.for_frame("HOST_HEARTBEAT", 14)
         self._crc_score = 0
@@ -153,13 +217,12 @@ class ArmDrive:
         self._pending: list[Frame] = []
         self._next_hb_s = start_s + settings.heartbeat_offset_s
         self._next_fault_s = math.inf
-        limits = tuple(min(x, TORQUE_MAX_NM) for x in settings.torque_limit_nm)
-        self._limit_nm = limits
+        self._limit_nm = tuple(min(x, profile.output_max) for x in lim)
 
     # -- inputs ---------------------------------------------------------------------------
     def on_frame(self, arbitration_id: int, data: bytes, now_s: float) -> bool:
-        """Take one received data frame; True if it is a fresh TORQUE_CMD (lockstep trigger)."""
-        if arbitration_id == TORQUE_CMD_ID:
+        """Take one received data frame; True if it is a fresh command (lockstep trigger)."""
+        if arbitration_id == self._cmd_id:
             return self._on_torque(data, now_s)
         if arbitration_id == CONTROL_ID:
             self._on_control(data, now_s)
@@ -190,10 +253,10 @@ class ArmDrive:
         if active:
             self._crc_score = max(0, self._crc_score - 1)
             self._seq_score = max(0, self._seq_score - 1)
-            self._apply(decode_torque_command(data).torques_nm, now_s)
+            self._apply(self.profile.decode(data), now_s)
         return True
 
-    def _apply(self, torques_nm: tuple[float, float, float], now_s: float) -> None:
+    def _apply(self, torques_nm: tuple[float, ...], now_s: float) -> None:
         held, limited = [], []
         for tau, lim in zip(torques_nm, self._limit_nm):
             clamped = min(max(tau, -lim), lim)
@@ -221,7 +284,7 @@ class ArmDrive:
         except ValueError as exc:       # CRC-valid but an undefined request or target
             self._reject(f"CONTROL ignored: {exc}", now_s)
             return
-        if ctl.target not in (ControlTarget.ALL, ControlTarget.ARM_DRIVE):
+        if ctl.target not in (ControlTarget.ALL, self.profile.target):
             return
         self.request(ctl.request, now_s)
 
@@ -265,7 +328,8 @@ class ArmDrive:
 
     # -- faults and states ----------------------------------------------------------------
     def raise_fault(self, code: int, channel: int, now_s: float) -> None:
-        """Latch FAULT with ``code`` (a FaultCode) on ``channel`` (0 = unit, 1..3 joints)."""
+        """Latch FAULT with ``code`` (a FaultCode) on ``channel`` (0 = unit; joints 1..3 of
+        the arm; wheels 1..2 and heads 3..6 of the AGV)."""
         if self.state in LATCHED:
             return
         self._latch(NodeState.FAULT, FaultCode(code), channel, now_s)
@@ -278,8 +342,8 @@ class ArmDrive:
 
     def _enter(self, state: NodeState, now_s: float, why: str = "") -> None:
         if state is not NodeState.ACTIVE:
-            self._held_nm = (0.0,) * N_JOINTS
-            self.torque_limited = (False,) * N_JOINTS
+            self._held_nm = (0.0,) * self._n
+            self.torque_limited = (False,) * self._n
         if state is not self.state:
             self._event(now_s, f"{self.state.name} -> {state.name}{why}")
             self.state = state
@@ -289,8 +353,9 @@ class ArmDrive:
             self.events.append(DriveEvent(now_s - self.start_s, what))
 
     def _send_fault(self, code: FaultCode, active: bool, channel: int) -> None:
-        self._pending.append((ARM_FAULT_ID, encode_fault(
-            NODE, code, active, channel, self._tx.take(ARM_FAULT_ID))))
+        fid = self.profile.fault_id
+        self._pending.append((fid, encode_fault(self.profile.node, code, active, channel,
+                                                self._tx.take(fid))))
 
     # -- timers and outputs ---------------------------------------------------------------
     def tick(self, now_s: float) -> list[Frame]:
@@ -317,25 +382,32 @@ class ArmDrive:
         return out
 
     def heartbeat(self) -> Frame:
-        """An ARM_HEARTBEAT frame with the current state (takes the next counter)."""
-        return (ARM_HEARTBEAT_ID,
-                encode_heartbeat(NODE, self.state, self._tx.take(ARM_HEARTBEAT_ID)))
+        """A heartbeat frame (ARM_/AGV_HEARTBEAT) with the current state (next counter)."""
+        fid = self.profile.heartbeat_id
+        return (fid, encode_heartbeat(self.profile.node, self.state, self._tx.take(fid)))
 
-    def torque_nm(self, now_s: float) -> tuple[float, ...]:
-        """Torque applied at ``now_s``: the clamped command while ACTIVE and fed, else zero."""
+    def outputs(self, now_s: float) -> tuple[float, ...]:
+        """Output applied at ``now_s``: the clamped command while ACTIVE and fed, else zero."""
         if self.state is NodeState.ACTIVE and now_s <= self._deadline_s:
             return self._held_nm
-        return (0.0,) * N_JOINTS
+        return (0.0,) * self._n
+
+    def torque_nm(self, now_s: float) -> tuple[float, ...]:
+        """The arm's name for :meth:`outputs`: joint torques, N m."""
+        return self.outputs(now_s)
 
     @property
     def torque_enabled(self) -> bool:
         return self.state is NodeState.ACTIVE
 
     def shutdown(self, now_s: float) -> list[Frame]:
-        """Power stage off: torque zero, state IDLE (a latched state stays); last frames."""
+        """Power stage off: outputs zero, state IDLE (a latched state stays); last frames."""
         if self.state not in LATCHED:
             self._enter(NodeState.IDLE, now_s, " (shutdown)")
-        self._held_nm = (0.0,) * N_JOINTS
+        self._held_nm = (0.0,) * self._n
         out, self._pending = self._pending, []
         out.append(self.heartbeat())
         return out
+
+
+ArmDrive = DriveUnit   # the arm's drive: DriveUnit with ARM_PROFILE (the default)

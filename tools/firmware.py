@@ -1,4 +1,4 @@
-"""Play the hardware: the arm drive unit and its plant as a CAN bus node (firmware_sim).
+"""Play the hardware: the arm drive unit or the AGV base and its plant as a CAN bus node.
 
 Three joint drives with a latching command watchdog, the plant stepped at a fixed period,
 quantised encoders, heartbeats and fault frames, speaking the DBC protocol of hal.wire.
@@ -8,6 +8,8 @@ as its first line (connect with slcan:///dev/pts/N, or python-can's slcan interf
 virtual:// buses exist inside one process only: run FirmwareNode in a thread for those
 (docs/firmware.md). Paced mode steps in real time; --lockstep steps one period per valid
 torque command (deterministic, works on slow machines). Fault grammar: docs/firmware.md.
+--plant agv plays the AGV base of docs/agv-vehicle.md on the track of --track (WHEEL_CMD in;
+READING_HEADS, WHEEL_ODOMETRY, RANGE_SENSOR out; default period 10 ms, the host's).
 
 exit codes: 0 --duration reached, 2 usage/URL/config error, 130 SIGINT, 143 SIGTERM
 (torque is zeroed and the last frames sent in every case).
@@ -16,26 +18,37 @@ examples:
   rtloop firmware --slcan-pty --lockstep --scenario fig4
   rtloop firmware --bus socketcan://vcan0 --payload-kg 0 --initial-error-mm 412 \\
       --fault corrupt-crc:every=50 --fault drive-fault:after=10
+  rtloop firmware --plant agv --track track.json --slcan-pty --lockstep --seed 3
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import threading
+from collections.abc import Callable
 from types import FrameType
 
 from control.casestudy import SCENARIOS
 from control.config import load_config
-from firmware_sim.app import LOCKSTEP_WATCHDOG_S, arm_node, format_report
+from firmware_sim.app import (
+    AGV_PERIOD_S,
+    AGV_WATCHDOG_PERIODS,
+    LOCKSTEP_WATCHDOG_S,
+    agv_node,
+    agv_spec,
+    arm_node,
+    format_report,
+)
 from firmware_sim.arm_device import PLANTS, ArmSettings
 from firmware_sim.device import FramePort
 from firmware_sim.drive import DriveSettings
-from firmware_sim.faults import GRAMMAR, parse_fault
-from firmware_sim.node import NodeSettings
+from firmware_sim.faults import GRAMMAR, FaultSpec, parse_fault
+from firmware_sim.node import FirmwareNode, NodeSettings
 from hal.wire import ENCODER_COUNTS_PER_REV
 
-HELP = "play the arm drive + plant as a CAN node (socketcan:// or an SLCAN pty)"
+HELP = "play the arm drive or the AGV base + plant as a CAN node (socketcan:// or SLCAN pty)"
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 
@@ -44,7 +57,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     where.add_argument("--bus", metavar="URL", help="socketcan://CHANNEL, e.g. socketcan://vcan0")
     where.add_argument("--slcan-pty", action="store_true",
                        help="be an SLCAN adapter on a new pty; prints its path first")
-    p.add_argument("--plant", default="tomei3", choices=PLANTS, help="plant model")
+    p.add_argument("--plant", default="tomei3", choices=(*PLANTS, "agv"), help="plant model")
+    p.add_argument("--track", metavar="MANIFEST", help="agv: track.json from `rtloop agv track`")
+    p.add_argument("--obstacles", metavar="M,M...", default="",
+                   help="agv: obstacles on the path at these arc lengths, m")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="agv: noise and slip seed")
+    p.add_argument("--shape", help="agv: path shape line|bend|stadium (default by the track)")
     p.add_argument("--config", help="TOML configuration (default: the paper's arm)")
     p.add_argument("--scenario", choices=[s.name for s in SCENARIOS],
                    help="case-study scenario: sets --payload-kg and --initial-error-mm")
@@ -56,12 +74,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     start.add_argument("--q-init", metavar="RAD,RAD,RAD", help="start at rest here")
     p.add_argument("--counts-per-rev", type=int, default=ENCODER_COUNTS_PER_REV, metavar="N",
                    help="encoder counts per revolution (default 2^20)")
-    p.add_argument("--period-ms", type=float, default=1.0, metavar="MS",
-                   help="physics step and state period (default 1)")
+    p.add_argument("--period-ms", type=float, metavar="MS",
+                   help=f"physics step and state period (default 1, agv {AGV_PERIOD_S * 1e3:g})")
     p.add_argument("--lockstep", action="store_true",
                    help="one physics step per valid torque command, states right after")
     p.add_argument("--watchdog-ms", type=float, metavar="MS",
-                   help=f"command watchdog (default 5, lockstep {LOCKSTEP_WATCHDOG_S * 1e3:g})")
+                   help=f"command watchdog (default 5, agv {AGV_WATCHDOG_PERIODS} periods, "
+                   f"lockstep {LOCKSTEP_WATCHDOG_S * 1e3:g})")
     p.add_argument("--max-delta-counter", type=int, default=2, metavar="N",
                    help="largest command counter step still fresh (default 2)")
     p.add_argument("--host-heartbeat-ms", type=float, metavar="MS",
@@ -87,6 +106,57 @@ def _q_init(text: str | None) -> tuple[float, float, float] | None:
     return (q[0], q[1], q[2])
 
 
+def _node_settings(args: argparse.Namespace, default_period_ms: float) -> NodeSettings:
+    if args.duration < 0:
+        raise ValueError(f"--duration {args.duration:g}: expected >= 0 s (0 = until a signal)")
+    period_ms = default_period_ms if args.period_ms is None else args.period_ms
+    return NodeSettings(period_s=period_ms / 1e3, lockstep=args.lockstep,
+                        duration_s=args.duration or None, spin_s=args.spin_us / 1e6)
+
+
+def _agv(args: argparse.Namespace) -> tuple[Callable[[FramePort], FirmwareNode], str]:
+    """Validate the AGV options; a node factory for the port and the start line."""
+    for flag, value in (("--scenario", args.scenario), ("--payload-kg", args.payload_kg),
+                        ("--initial-error-mm", args.initial_error_mm),
+                        ("--q-init", args.q_init), ("--config", args.config)):
+        if value is not None:
+            raise ValueError(f"{flag} is an arm option; --plant agv takes --track, "
+                             "--obstacles, --seed, --shape")
+    if not args.track:
+        raise ValueError("--plant agv needs --track MANIFEST (track.json from `rtloop agv track`)")
+    try:
+        obstacles = tuple(float(v) for v in args.obstacles.split(",") if v.strip())
+    except ValueError:
+        raise ValueError(f"--obstacles {args.obstacles!r}: expected metres like 3.5,7") from None
+    spec = agv_spec(args.track, obstacles_m=obstacles, seed=args.seed, shape=args.shape)
+    spec.path()                                     # a bad shape fails here, before any I/O
+    node = _node_settings(args, AGV_PERIOD_S * 1e3)
+    watchdog_s = (args.watchdog_ms / 1e3 if args.watchdog_ms is not None
+                  else LOCKSTEP_WATCHDOG_S if args.lockstep
+                  else AGV_WATCHDOG_PERIODS * node.period_s)
+    drive = _drive(args, watchdog_s)
+    line = (f"firmware: AGV_DRIVE agv {args.track}, {_mode(node)}, watchdog "
+            f"{watchdog_s * 1e3:g} ms")
+    return (lambda port: agv_node(port, spec, drive=drive, node=node,
+                                  faults=_faults(args))), line
+
+
+def _drive(args: argparse.Namespace, watchdog_s: float,
+           limit: tuple[float, float, float] = (math.inf, math.inf, math.inf)) -> DriveSettings:
+    return DriveSettings(watchdog_s=watchdog_s, torque_limit_nm=limit,
+                         max_delta_counter=args.max_delta_counter,
+                         host_heartbeat_s=None if args.host_heartbeat_ms is None
+                         else args.host_heartbeat_ms / 1e3)
+
+
+def _mode(node: NodeSettings) -> str:
+    return f"{'lockstep' if node.lockstep else 'paced'} {node.period_s * 1e3:g} ms"
+
+
+def _faults(args: argparse.Namespace) -> list[FaultSpec]:
+    return [parse_fault(text) for text in args.fault]
+
+
 def _settings(args: argparse.Namespace) -> tuple[ArmSettings, NodeSettings, DriveSettings]:
     payload, error_mm = args.payload_kg, args.initial_error_mm
     if args.scenario is not None:
@@ -96,19 +166,26 @@ def _settings(args: argparse.Namespace) -> tuple[ArmSettings, NodeSettings, Driv
         sc = next(s for s in SCENARIOS if s.name == args.scenario)
         payload, error_mm = sc.true_payload_kg, sc.initial_error_mm
     arm = ArmSettings(args.plant, payload, _q_init(args.q_init), error_mm, args.counts_per_rev)
-    if args.duration < 0:
-        raise ValueError(f"--duration {args.duration:g}: expected >= 0 s (0 = until a signal)")
-    node = NodeSettings(period_s=args.period_ms / 1e3, lockstep=args.lockstep,
-                        duration_s=args.duration or None, spin_s=args.spin_us / 1e6)
+    node = _node_settings(args, 1.0)
     config = load_config(args.config)
     watchdog_s = (args.watchdog_ms / 1e3 if args.watchdog_ms is not None
                   else LOCKSTEP_WATCHDOG_S if args.lockstep else 0.005)
     lim = config.robot.torque_limit_nm
-    drive = DriveSettings(watchdog_s=watchdog_s, torque_limit_nm=(lim[0], lim[1], lim[2]),
-                          max_delta_counter=args.max_delta_counter,
-                          host_heartbeat_s=None if args.host_heartbeat_ms is None
-                          else args.host_heartbeat_ms / 1e3)
-    return arm, node, drive
+    return arm, node, _drive(args, watchdog_s, (lim[0], lim[1], lim[2]))
+
+
+def _arm(args: argparse.Namespace) -> tuple[Callable[[FramePort], FirmwareNode], str]:
+    """Validate the arm options; a node factory for the port and the start line."""
+    for flag, value in (("--track", args.track), ("--shape", args.shape)):
+        if value is not None:
+            raise ValueError(f"{flag} is an AGV option: give it with --plant agv")
+    arm, node_settings, drive = _settings(args)
+    faults = _faults(args)
+    config = load_config(args.config)
+    line = (f"firmware: ARM_DRIVE {arm.plant}, {_mode(node_settings)}, watchdog "
+            f"{drive.watchdog_s * 1e3:g} ms")
+    return (lambda port: arm_node(port, arm=arm, drive=drive, node=node_settings,
+                                  faults=faults, config=config)), line
 
 
 def _open_port(args: argparse.Namespace) -> FramePort:
@@ -127,8 +204,9 @@ def _open_port(args: argparse.Namespace) -> FramePort:
 
 
 def run(args: argparse.Namespace) -> int:
-    arm, node_settings, drive = _settings(args)     # all validation before any I/O
-    faults = [parse_fault(text) for text in args.fault]
+    # all validation before any I/O
+    make_node, line = _agv(args) if args.plant == "agv" else _arm(args)
+    _faults(args)
     port = _open_port(args)
     stop = threading.Event()
     caught: list[int] = []
@@ -138,13 +216,9 @@ def run(args: argparse.Namespace) -> int:
         stop.set()
 
     previous = {s: signal.signal(s, on_signal) for s in EXIT_CODES}
-    node = arm_node(port, arm=arm, drive=drive, node=node_settings, faults=faults,
-                    config=load_config(args.config))
+    node = make_node(port)
     try:
-        print(f"firmware: ARM_DRIVE {arm.plant}, "
-              f"{'lockstep' if node_settings.lockstep else 'paced'} "
-              f"{node_settings.period_s * 1e3:g} ms, watchdog {drive.watchdog_s * 1e3:g} ms, "
-              f"faults: {', '.join(args.fault) or 'none'}", flush=True)
+        print(f"{line}, faults: {', '.join(args.fault) or 'none'}", flush=True)
         node.run(stop)
     finally:
         for s, handler in previous.items():
