@@ -18,6 +18,7 @@ from agv.navigator import AgvInput, Navigator, NavState, WheelSpeeds
 from agv.path import GuidePath
 from agv.vehicle import HeadSample
 from firmware_sim.agv_mission import MissionResult, MissionSpec
+from firmware_sim.agv_plant import AgvPlant
 from hal.backend import Backend
 from hal.clock import SteppedClock
 from hal.loop import ControlLoop, LoopSettings, Outcome, StopFlag
@@ -65,10 +66,15 @@ class NavigatorController:
         return out, state
 
 
-def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None
-                    ) -> tuple[MissionResult, GuidePath]:
-    """Open ``url``, run the mission through the fixed-rate loop, score it if the backend
-    is the in-process simulation (the truth is needed for wrong-lock counting)."""
+def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None,
+                    truth: AgvPlant | None = None) -> tuple[MissionResult, GuidePath]:
+    """Open ``url``, run the mission through the fixed-rate loop (stepped clock) and score it.
+
+    Scoring (true position, wrong-lock events, collision) needs the plant's truth: that of
+    ``sim://agv``, or ``truth`` (a plant in this process behind another backend, e.g. the
+    firmware node of a virtual:// bus); without either the true position is NaN and no
+    wrong lock can be counted. Raises RuntimeError naming the loop's fault.
+    """
     from agv.manifest import load_manifest
     from hal.url import open_backend
 
@@ -76,6 +82,7 @@ def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None
     backend = open_backend(url, clock)
     with backend:
         sim = getattr(backend, "mission", None)
+        plant = sim.plant if sim is not None else truth
         track = sim.spec.track if sim is not None else spec.track
         path = sim.world.path if sim is not None else spec.path()
         nav = Navigator(track if track is not None else load_manifest(url), path,
@@ -85,31 +92,32 @@ def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None
         stop = StopFlag()
         ctrl = NavigatorController(nav, stop)
         wrong = [0]
-        if sim is not None:
+        if plant is not None:
             from firmware_sim.agv_mission import wrong_lock
 
             inner = ctrl.step
+            scored_plant = plant
 
             def scored(state: Navigator, x: AgvInput, dt: float
                        ) -> tuple[WheelSpeeds, Navigator]:
                 out = inner(state, x, dt)
-                wrong[0] += wrong_lock(state, sim.plant)
+                wrong[0] += wrong_lock(state, scored_plant)
                 return out
 
             ctrl.step = scored  # type: ignore[method-assign]
         loop = ControlLoop(backend, ctrl, AgvAdapter(backend), clock,
-                           LoopSettings(spec.period_s, spec.max_time_s))
+                           LoopSettings(spec.period_s, spec.max_time_s), stop=stop)
         result = loop.run()
         if result.error is not None:
             raise RuntimeError(f"HAL loop: {result.message}") from result.error
-        true_s = sim.plant.true_s_m() if sim is not None else math.nan
+        true_s = plant.true_s_m() if plant is not None else math.nan
         states = [{"t_s": round(e.stamp_s, 3), "state": e.state,
                    "position_m": None if e.position_m is None else round(e.position_m, 4),
                    "note": e.note} for e in nav.events]
-        obstacles = ([(o.x_m, o.y_m, o.radius_m) for o in sim.world.obstacles]
-                     if sim is not None else [])
+        obstacles = ([(o.x_m, o.y_m, o.radius_m) for o in plant.world.obstacles]
+                     if plant is not None else [])
         res = MissionResult(nav.last_destination_m, true_s, nav.position_m(),
                             nav.done and nav.state is NavState.STOP, states, wrong[0],
-                            bool(sim.plant.collided) if sim is not None else False,
+                            bool(plant.collided) if plant is not None else False,
                             nav.message, nav._t, [], [], [], obstacles)
     return res, path

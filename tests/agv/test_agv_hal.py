@@ -22,6 +22,7 @@ def test_mission_through_sim_agv_stops_at_destination(tmp_path: Path) -> None:
                              4.25)
     assert res.stopped and res.wrong_lock_events == 0
     assert abs(res.final_true_position_m - 4.25) <= 0.005
+    assert res.duration_s < 20.0          # the loop ends when the navigator is done
 
 
 def test_sim_agv_url_errors_name_the_option(tmp_path: Path) -> None:
