@@ -5,7 +5,8 @@
 - the case study's Fig. 4 closed loop (adaptive PD, 412 mm, payload 0 kg) over SLCAN in
   lockstep through ``rtloop run``, and paced in real time, both to the same final state as
   sim://;
-- the drive's latching watchdog when the controller process is killed mid-run.
+- the drive's latching watchdog when the controller process is killed mid-run;
+- frames corrupted and repeated by the firmware's fault injection, and a silent drive.
 """
 
 from __future__ import annotations
@@ -29,7 +30,10 @@ from hal.url import open_backend
 from hal.wire import (
     ARM_FAULT_ID,
     ARM_HEARTBEAT_ID,
+    CONTROL_ID,
     JOINT_STATE_IDS,
+    TORQUE_CMD_ID,
+    ControlRequest,
     FaultCode,
     NodeState,
     decode_fault,
@@ -197,3 +201,34 @@ def test_killing_the_controller_leaves_zero_torque_within_the_watchdog_time_out(
     assert trip is not None, report
     # the drive tripped after the kill, within the time-out (plus pipe and start-up slack)
     assert -0.1 < float(trip.group(1)) - killed_s < watchdog_ms * 1e-3 + 0.25, report
+
+
+def test_frames_corrupted_or_repeated_by_the_firmware_are_rejected_and_counted() -> None:
+    with firmware_slcan("--lockstep", "--scenario", "fig4",
+                        "--fault", "corrupt-crc:every=97,id=JOINT2_STATE",
+                        "--fault", "repeat-counter:every=89,id=JOINT3_STATE") as fw:
+        result, b, arrays = loop_apd(fw.url, 1.0)
+        report = fw.stop()
+    injected = re.search(r"injected: corrupt-crc\[tx\] (\d+), repeat-counter\[tx\] (\d+)", report)
+    assert injected is not None, report
+    corrupted, repeated = int(injected.group(1)), int(injected.group(2))
+    c = b.counters()
+    assert result.outcome is Outcome.COMPLETED and corrupted > 5 and repeated > 5
+    assert c["state_crc_error"] == corrupted and c["state_repeated"] == repeated
+    # each rejected frame costs its cycle (stale); the next one resumes with one lost frame
+    assert c["stale_reads"] == result.stale_cycles == corrupted + repeated
+    assert int((~arrays["fresh"]).sum()) == corrupted + repeated
+    assert c["state_ok_some_lost"] == c["state_lost_frames"] == corrupted + repeated
+
+
+def test_a_silent_drive_stops_the_loop_with_zero_torque_and_disable(tmp_path: Path) -> None:
+    log = tmp_path / "silent.log"
+    with firmware_slcan("--lockstep", "--scenario", "fig4", "--fault", "silent:after=1") as fw:
+        result, b, _ = loop_apd(f"{fw.url}?cycle_deadline_ms=50&log={log}", 30.0)
+        fw.stop()
+    assert result.outcome is Outcome.STALE and "10 consecutive stale" in result.message
+    assert b.counters()["missing"] >= 3 * 10
+    sent = [m for m in can.LogReader(str(log)) if not m.is_rx]
+    # after the stop the host commanded zero torque, then DISABLE (0x010 ... request 0)
+    assert sent[-1].arbitration_id == CONTROL_ID and sent[-1].data[2] == ControlRequest.DISABLE
+    assert sent[-2].arbitration_id == TORQUE_CMD_ID and sent[-2].data[2:] == bytes(6)
