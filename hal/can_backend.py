@@ -235,8 +235,8 @@ class CanBackend(Backend):
             self.stats.drive_torque_limited += 1
         self._sequence += 1
         self._last = Measurement(stamp, tuple(s.position_rad for s in samples),
-                                 tuple(s.velocity_rad_s for s in samples), (), True,
-                                 self._sequence)
+                                 tuple(s.velocity_rad_s for s in samples), fresh=True,
+                                 sequence=self._sequence)
         return self._last
 
     # --- configure helpers -------------------------------------------------------------------
