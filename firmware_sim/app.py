@@ -106,4 +106,8 @@ def format_report(node: FirmwareNode, stats: NodeStats) -> list[str]:
                      f"output limited {c.torque_limited}; controls accepted "
                      f"{c.controls_accepted}, rejected {c.controls_rejected}")
         lines += [f"  t={e.t_s:9.4f} s  {e.what}" for e in device.drive.events]
+    if isinstance(device, AgvDevice):
+        p = device.plant
+        lines.append(f"  agv: true arc length {p.true_s_m():.4f} m, lateral offset "
+                     f"{p.true_offset_m() * 1e3:.1f} mm, collided {'yes' if p.collided else 'no'}")
     return lines
