@@ -12,11 +12,15 @@ States::
   While the decoder is not LOCKED the vehicle keeps moving slowly and never brakes or
   stops on a position.
 * AVOID: the range sensor sees an obstacle closer than ``detect_m``: brake, then drive
-  the odometric detour of agv.manoeuvre around it. SEEK: drive toward the path until a
-  head sees the guide-path. ALIGN: creep across the tape, fit where and at which angle
-  the bar crossed it, back up onto the centre-line and rotate until all four heads are
-  on the guide-path. TURN: 90 degrees in place toward D; the side of the detour and the
-  turn direction give the orientation along the code, which restarts the decoder.
+  the odometric detour of agv.manoeuvre around it, dead-reckoning with the curvature
+  bias the guide tracker learned on the path (unequal wheel diameters). SEEK: drive
+  toward the path until a head sees the guide-path, for at most the side-step plus
+  ``seek_margin_m`` plus ``seek_drift_per_m`` times the distance the detour drove
+  (the lateral error its odometry may have gathered); beyond that, ABORT. ALIGN: creep
+  across the tape, fit where and at which angle the bar crossed it, back up onto the
+  centre-line and rotate until all four heads are on the guide-path. TURN: 90 degrees
+  in place toward D; the side of the detour and the turn direction give the
+  orientation along the code, which restarts the decoder.
 
 Inputs per step: wheel encoder angles, the four HeadSamples and the forward range;
 output: wheel speed set points, rad/s. Pure: no I/O; the state lives in this object.
@@ -64,8 +68,17 @@ class NavigatorSettings:
     detour_offset_m: float = 0.6
     detour_beyond_m: float = 1.0
     detour_side: int = 1
+    seek_margin_m: float = 0.3
+    seek_drift_per_m: float = 0.1
     start_orientation: int = 1
     end_margin_m: float = 0.3
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.seek_margin_m) and self.seek_margin_m >= 0):
+            raise ValueError(f"seek_margin_m={self.seek_margin_m} must be >= 0 m, e.g. 0.3")
+        if not (math.isfinite(self.seek_drift_per_m) and 0 <= self.seek_drift_per_m < 1):
+            raise ValueError(f"seek_drift_per_m={self.seek_drift_per_m} must be in 0..1 "
+                             "(lateral error per metre of detour), e.g. 0.1")
 
 
 @dataclass(frozen=True, slots=True)
@@ -136,6 +149,7 @@ class Navigator:
         self._rest_s = 0.0
         self._retries = 0
         self._mark = 0.0
+        self._seek_limit_m = 0.0
         self.stop_tolerance_m = track.q_m / 10
         self.recoveries: list[tuple[float, float]] = []  # (stamp, position) at each lock
 
@@ -180,8 +194,9 @@ class Navigator:
         dt = 0.0 if self._last_stamp is None else x.stamp_s - self._last_stamp
         self._t = self._last_stamp = x.stamp_s
         h0 = self.odo.heading
+        self.odo.curvature_bias_1_m = self.guide.beta_1_m
         ds = self.odo.update(x.wheel_rad[0], x.wheel_rad[1], dt)
-        dth = self.odo.heading - h0
+        dth = self.odo.heading - h0 - self.guide.beta_1_m * ds  # uncorrected: beta learns on it
         on_path = self.state in (NavState.ACQUIRE, NavState.FOLLOW, NavState.STOP,
                                  NavState.IDLE)
         if on_path:
@@ -381,8 +396,18 @@ class Navigator:
             self._steps = list(self._plan.steps)
             return 0.0, 0.0
         self._mark = self.odo.travel_m
-        self._enter(NavState.SEEK, "detour done, driving toward the path")
+        self._seek_limit_m = self._seek_limit()
+        self._enter(NavState.SEEK, f"detour done, driving toward the path (at most "
+                                   f"{self._seek_limit_m:.2f} m)")
         return self._seek(x, dt)
+
+    def _seek_limit(self) -> float:
+        """How far SEEK drives before giving up: the side-step plus a margin, plus the
+        lateral error the dead reckoning may have gathered over the detour (a few
+        percent of the distance driven: ``seek_drift_per_m``)."""
+        assert self._detect is not None
+        driven = abs(self.odo.travel_m - self._detect[0])
+        return self.s.detour_offset_m + self.s.seek_margin_m + self.s.seek_drift_per_m * driven
 
     def _hold(self, heading: float, v: float) -> tuple[float, float]:
         return v, max(-0.3, min(0.3, 2.0 * wrap_angle(heading - self.odo.heading)))
@@ -394,8 +419,9 @@ class Navigator:
                                  target_heading_rad=self.odo.heading)
             self._enter(NavState.ALIGN, "a head sees the guide-path")
             return self._align_state(x)
-        if self.odo.travel_m - self._mark > self.s.detour_offset_m + 0.3:
-            return self._abort("guide-path not found after the detour")
+        if self.odo.travel_m - self._mark > self._seek_limit_m:
+            return self._abort(f"guide-path not found after the detour: no head saw it "
+                               f"within {self._seek_limit_m:.2f} m of the detour's end")
         return self._hold(self._plan.seek_heading_rad, self.s.seek_m_s)
 
     def _align_state(self, x: AgvInput) -> tuple[float, float]:

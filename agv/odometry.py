@@ -3,6 +3,12 @@
 ``update(left_rad, right_rad)`` integrates the exact arc of each step (midpoint heading).
 ``travel_m`` is the signed distance driven by the axle centre (forward positive), the
 scale the navigator uses between code edges and for its manoeuvres.
+
+``curvature_bias_1_m`` (rad per metre of signed travel) is added to the heading:
+unequal wheel diameters ``(1 + w, 1 - w)`` turn the true axle by ``-2 w ds / b`` more
+than the nominal geometry says, a bias linear in ``ds`` that in-place turns do not
+excite. The navigator sets it from the bias its guide-path tracker learned, so that
+the dead reckoning of a detour does not drift by that much.
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ class Odometry:
         self.travel_m = 0.0
         self.speed_m_s = 0.0
         self.rate_rad_s = 0.0
+        self.curvature_bias_1_m = 0.0
         self._last: tuple[float, float] | None = None
 
     @property
@@ -41,7 +48,7 @@ class Odometry:
         dr = (right_rad - self._last[1]) * self.r
         self._last = (left_rad, right_rad)
         ds = 0.5 * (dl + dr)
-        dth = (dr - dl) / self.b
+        dth = (dr - dl) / self.b + self.curvature_bias_1_m * ds
         mid = self.heading + 0.5 * dth
         self.x += ds * math.cos(mid)
         self.y += ds * math.sin(mid)

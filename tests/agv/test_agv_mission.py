@@ -2,16 +2,22 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from functools import lru_cache
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from agv.layout import build_track
+from agv.navigator import NavState
+from agv.odometry import Odometry
 from agv.track import Track
+from agv.vehicle import VehicleConfig
 from firmware_sim.agv_mission import Mission, MissionSpec
-from firmware_sim.agv_vehicle import OdometryErrors
+from firmware_sim.agv_plant import PlantSample
+from firmware_sim.agv_vehicle import DiffDriveBase, OdometryErrors, Pose
 
 Q_M = 0.01
 DETOUR = ["ACQUIRE", "FOLLOW", "AVOID", "SEEK", "ALIGN", "TURN", "ACQUIRE", "FOLLOW", "STOP"]
@@ -92,10 +98,47 @@ def test_obstacle_on_an_arc_of_the_loop() -> None:
     assert "ALIGN" in [s["state"] for s in r["states"]]  # type: ignore[index]
 
 
+def test_curvature_bias_calibrates_the_dead_reckoning_of_unequal_wheels() -> None:
+    cfg, w = VehicleConfig(), -0.025
+    base = DiffDriveBase(cfg, Pose(0, 0, 0), OdometryErrors(1 + w, 1 - w, 1.0, 0.0))
+    raw, calibrated = (Odometry(cfg.wheel_radius_m, cfg.wheelbase_m) for _ in range(2))
+    calibrated.curvature_bias_1_m = -2 * w / cfg.wheelbase_m
+    base.set_surface_speeds(0.3, 0.3)
+    for _ in range(1600):  # 8 s: about 2.3 m
+        base.step(0.005)
+        for odo in (raw, calibrated):
+            odo.update(*base.encoder_rad(), 0.005)
+    assert base.heading > 0.2  # the larger right wheel curved it left...
+    assert abs(raw.heading) < 0.01  # ...which the nominal geometry does not see
+    assert calibrated.heading == pytest.approx(base.heading, abs=0.01)
+    assert math.hypot(calibrated.x - base.x, calibrated.y - base.y) < 0.01
+
+
+def test_seek_gives_up_within_its_bound_when_the_tape_is_missing() -> None:
+    """Worn tape where the path must be: SEEK searches a bounded distance, then ABORTs."""
+    m = Mission(MissionSpec(open_track(), 7.0, obstacles_at_m=(3.5,), seed=3))
+    sense = m.plant.sense
+
+    def worn_tape() -> PlantSample:
+        s = sense()
+        if m.nav.state is not NavState.SEEK:
+            return s
+        return dataclasses.replace(s, heads=tuple(h._replace(guide=0) for h in s.heads))
+
+    m.plant.sense = worn_tape  # type: ignore[method-assign]
+    r = m.run().to_json()
+    assert r["stopped"] is False and r["states"][-1]["state"] == "ABORT"  # type: ignore[index]
+    assert "guide-path not found after the detour" in str(r["message"])
+    ns = m.nav.s  # the detour drives about 3 m here: 5 m bounds the search generously
+    assert abs(m.plant.true_offset_m()) < ns.detour_offset_m + ns.seek_margin_m + (
+        ns.seek_drift_per_m * 5.0)
+
+
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(obstacle_m=st.floats(2.0, 5.0), beyond_m=st.floats(2.0, 3.5),
        wheel=st.floats(-0.025, 0.025), base=st.floats(-0.03, 0.03),
        seed=st.integers(0, 2**16))
+@example(obstacle_m=2.0, beyond_m=2.0, wheel=-0.0234375, base=0.0, seed=0)  # SEEK fell short
 def test_detour_with_odometry_errors_always_arrives(obstacle_m: float, beyond_m: float,
                                                     wheel: float, base: float,
                                                     seed: int) -> None:
