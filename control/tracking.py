@@ -24,7 +24,27 @@ def _tmatvec(rows: tuple[tuple[float, ...], ...], v: list[float]) -> list[float]
     return [sum(rows[i][j] * v[i] for i in range(len(v))) for j in range(len(rows[0]))]
 
 
-class AdaptiveTracking:
+class _TrackingLaw:
+    """What both tracking laws share: the arm model, the reference, theta^(0), the limiter."""
+
+    def __init__(self, arm: Tomei3, trajectory: Callable[[float], TrajectoryPoint],
+                 initial_estimate: Vector, limiter: TorqueLimiter) -> None:
+        self.arm = arm
+        self.trajectory = trajectory
+        self.initial_estimate = tuple(float(x) for x in initial_estimate)
+        self.limiter = limiter
+
+    def initial_state(self, measurement: JointMeasurement) -> TrackingState:
+        return TrackingState(self.initial_estimate)
+
+    def _errors(self, m: JointMeasurement) -> tuple[TrajectoryPoint, list[float], list[float]]:
+        """The reference at t and the errors q~ = q - q_d, qd~ = qd - qd_d."""
+        ref = self.trajectory(m.t_s)
+        return (ref, [a - b for a, b in zip(m.position_rad, ref.position_rad)],
+                [a - b for a, b in zip(m.velocity_rad_s, ref.velocity_rad_s)])
+
+
+class AdaptiveTracking(_TrackingLaw):
     """Tomei's adaptive tracking law, eqs. (26) and (29), no virtual reference trajectory.
 
         u       = Y(q, qd, qd_d, qdd_d) theta^ - Kp q~ - Kd qd~                      (26)
@@ -37,24 +57,16 @@ class AdaptiveTracking:
     def __init__(self, arm: Tomei3, trajectory: Callable[[float], TrajectoryPoint],
                  initial_estimate: Vector, kp: Vector, kd: Vector, gamma: float, beta: float,
                  limiter: TorqueLimiter = NO_LIMIT) -> None:
-        self.arm = arm
-        self.trajectory = trajectory
-        self.initial_estimate = tuple(float(x) for x in initial_estimate)
+        super().__init__(arm, trajectory, initial_estimate, limiter)
         self.kp = check_gains("kp", kp, arm.n)
         self.kd = check_gains("kd", kd, arm.n)
         self.gamma = check_positive("gamma", gamma)
         self.beta = check_positive("beta", beta)
-        self.limiter = limiter
-
-    def initial_state(self, measurement: JointMeasurement) -> TrackingState:
-        return TrackingState(self.initial_estimate)
 
     def step(self, state: TrackingState, m: JointMeasurement,
              dt: float) -> tuple[TorqueCommand, TrackingState]:
         q, qd = m.position_rad, m.velocity_rad_s
-        ref = self.trajectory(m.t_s)
-        e = [a - b for a, b in zip(q, ref.position_rad)]
-        ed = [a - b for a, b in zip(qd, ref.velocity_rad_s)]
+        ref, e, ed = self._errors(m)
         y = self.arm.regressor(q, qd, ref.velocity_rad_s, ref.acceleration_rad_s2)
         theta = state.parameter_estimate
         u = [f - kp * a - kd * b for f, kp, kd, a, b in zip(_matvec(y, theta), self.kp, self.kd, e, ed)]
@@ -65,7 +77,7 @@ class AdaptiveTracking:
         return self.limiter(u), TrackingState(theta_next)
 
 
-class SlotineLi:
+class SlotineLi(_TrackingLaw):
     """Slotine and Li's adaptive law with the virtual reference trajectory [5]:
 
         qd_r = qd_d - Lambda q~,   qdd_r = qdd_d - Lambda qd~,   s = qd - qd_r
@@ -78,23 +90,15 @@ class SlotineLi:
     def __init__(self, arm: Tomei3, trajectory: Callable[[float], TrajectoryPoint],
                  initial_estimate: Vector, kd: Vector, lam: Vector, beta: float,
                  limiter: TorqueLimiter = NO_LIMIT) -> None:
-        self.arm = arm
-        self.trajectory = trajectory
-        self.initial_estimate = tuple(float(x) for x in initial_estimate)
+        super().__init__(arm, trajectory, initial_estimate, limiter)
         self.kd = check_gains("kd", kd, arm.n)
         self.lam = check_gains("lambda", lam, arm.n)
         self.beta = check_positive("beta", beta)
-        self.limiter = limiter
-
-    def initial_state(self, measurement: JointMeasurement) -> TrackingState:
-        return TrackingState(self.initial_estimate)
 
     def step(self, state: TrackingState, m: JointMeasurement,
              dt: float) -> tuple[TorqueCommand, TrackingState]:
         q, qd = m.position_rad, m.velocity_rad_s
-        ref = self.trajectory(m.t_s)
-        e = [a - b for a, b in zip(q, ref.position_rad)]
-        ed = [a - b for a, b in zip(qd, ref.velocity_rad_s)]
+        ref, e, ed = self._errors(m)
         qd_r = tuple(v - lm * x for v, lm, x in zip(ref.velocity_rad_s, self.lam, e))
         qdd_r = tuple(a - lm * x for a, lm, x in zip(ref.acceleration_rad_s2, self.lam, ed))
         s = [a - b for a, b in zip(qd, qd_r)]
