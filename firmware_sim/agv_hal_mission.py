@@ -20,7 +20,7 @@ from agv.vehicle import HeadSample
 from firmware_sim.agv_mission import MissionResult, MissionSpec
 from firmware_sim.agv_plant import AgvPlant
 from hal.backend import Backend
-from hal.clock import SteppedClock
+from hal.clock import Clock, PacedClock, SteppedClock
 from hal.loop import ControlLoop, LoopSettings, Outcome, StopFlag
 from hal.records import Command, Measurement
 
@@ -67,8 +67,12 @@ class NavigatorController:
 
 
 def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None,
-                    truth: AgvPlant | None = None) -> tuple[MissionResult, GuidePath]:
-    """Open ``url``, run the mission through the fixed-rate loop (stepped clock) and score it.
+                    truth: AgvPlant | None = None, paced: bool = False
+                    ) -> tuple[MissionResult, GuidePath]:
+    """Open ``url``, run the mission through the fixed-rate loop and score it.
+
+    The loop's clock is stepped (as fast as the backend answers: sim://, a lockstep device)
+    or, with ``paced``, the wall clock (a device running in real time).
 
     Scoring (true position, wrong-lock events, collision) needs the plant's truth: that of
     ``sim://agv``, or ``truth`` (a plant in this process behind another backend, e.g. the
@@ -78,7 +82,7 @@ def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None,
     from agv.manifest import load_manifest
     from hal.url import open_backend
 
-    clock = SteppedClock()
+    clock: Clock = PacedClock() if paced else SteppedClock()
     backend = open_backend(url, clock)
     with backend:
         sim = getattr(backend, "mission", None)

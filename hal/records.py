@@ -1,9 +1,10 @@
 """Records crossing the HAL: frozen, validated, SI units with the unit in the field name.
 
 ``Measurement`` carries what the plant reports at one sample: joint positions and velocities,
-the four track reading-head signals and the forward range reading when the plant has them (the
-AGV), a monotonic stamp and a freshness flag. ``Command`` carries what the host sends: joint torques, or wheel speeds for
-the AGV. A field a plant does not have is an empty tuple. Validation runs at construction and
+the four track reading-head signals and the forward range reading when the plant has them
+(the AGV), a monotonic stamp and a freshness flag. ``Command`` carries what the host sends:
+joint torques, or wheel speeds for the AGV. A field a plant does not have is an empty tuple
+(``range_m``: None). Validation runs at construction and
 raises ``HalConfigError`` (a ``ValueError``) naming the field, the index and the value.
 """
 

@@ -1,7 +1,7 @@
 """rtloop agv drive: run an AGV mission and write DIR/result.json and DIR/trajectory.png.
 
   rtloop agv drive --track MANIFEST --destination-m D [--obstacle-at-m X ...]
-                   [--hal URL] [--seed N] [--out DIR] [--shape line|bend|stadium]
+                   [--hal URL [--paced]] [--seed N] [--out DIR] [--shape line|bend|stadium]
                    [--wheel-error-pct P] [--wheelbase-error-pct P] [--keyboard stdin|PORT]
 """
 
@@ -28,6 +28,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--obstacle-at-m", type=float, action="append", default=[],
                    help="an obstacle on the path at this arc length, m (repeatable)")
     p.add_argument("--hal", default=None, help="run through this HAL backend URL")
+    p.add_argument("--paced", action="store_true",
+                   help="with --hal: loop on the wall clock, for a device running in real time "
+                        "(rtloop firmware --plant agv without --lockstep; add "
+                        "cycle_deadline_ms=12 to a CAN URL)")
     p.add_argument("--seed", type=int, default=0, help="noise and slip seed")
     p.add_argument("--out", type=Path, default=Path("agv_drive_out"), help="output directory")
     p.add_argument("--shape", default=None, help="path shape (default line, or stadium loop)")
@@ -57,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
     if args.hal is not None:
         from firmware_sim.agv_hal_mission import run_through_hal
 
-        mission_result, guide = run_through_hal(args.hal, spec, args.destination_m)
+        mission_result, guide = run_through_hal(args.hal, spec, args.destination_m,
+                                                paced=args.paced)
     else:
         mission = Mission(spec)
         if args.destination_m is not None:
