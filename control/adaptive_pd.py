@@ -75,7 +75,8 @@ class AdaptivePD:
     def initial_state(self, measurement: JointMeasurement) -> APDState:
         return APDState(self.initial_estimate)
 
-    def step(self, state: APDState, m: JointMeasurement, dt: float) -> tuple[TorqueCommand, APDState]:
+    def step(self, state: APDState, m: JointMeasurement,
+             dt: float) -> tuple[TorqueCommand, APDState]:
         q, qd = m.position_rad, m.velocity_rad_s
         qt = [qi - q0 for qi, q0 in zip(q, self.setpoint_rad)]
         big_e = self.regressor(q)

@@ -11,7 +11,8 @@ from __future__ import annotations
 from control.robot import RobotModel, Vector
 
 
-def rk4_step(model: RobotModel, q: Vector, qd: Vector, u: Vector, h: float) -> tuple[Vector, Vector]:
+def rk4_step(model: RobotModel, q: Vector, qd: Vector, u: Vector,
+             h: float) -> tuple[Vector, Vector]:
     """One RK4 step of x' = (qd, qdd(q, qd, u)) with u constant; returns (q, qd) at t + h."""
     if len(q) == 3:
         return _rk4_step3(model, q, qd, u, h)

@@ -38,7 +38,8 @@ class PID:
     def initial_state(self, measurement: JointMeasurement) -> PIDState:
         return PIDState((0.0,) * len(self.setpoint_rad))
 
-    def step(self, state: PIDState, m: JointMeasurement, dt: float) -> tuple[TorqueCommand, PIDState]:
+    def step(self, state: PIDState, m: JointMeasurement,
+             dt: float) -> tuple[TorqueCommand, PIDState]:
         q = m.position_rad
         err = [qi - q0 for qi, q0 in zip(q, self.setpoint_rad)]
         u = [-kp * e - kd * v - ki * s for kp, kd, ki, e, v, s in

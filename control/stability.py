@@ -92,7 +92,7 @@ def _sphere(n: int) -> np.ndarray:
 
 
 def _grid_max(fn: Any, sign: float = 1.0, points: int = GRID) -> float:
-    """max of sign * fn(q2, q3) over [-pi, pi)^2: grid, then three zoomed grids at the best point."""
+    """max of sign * fn(q2, q3) over [-pi, pi)^2: a grid, then three zooms at the best point."""
     g = np.linspace(-math.pi, math.pi, points, endpoint=False)
     q2, q3 = np.meshgrid(g, g, indexing="ij")
     vals = sign * fn(q2, q3)

@@ -154,7 +154,8 @@ class Tomei3(RobotModel):
         return tuple(tuple(cols[c][r] for c in range(10)) for r in range(3))
 
 
-def _make_acceleration(theta: Vector, friction: Vector) -> Callable[[Vector, Vector, Vector], Vector]:
+def _make_acceleration(theta: Vector,
+                       friction: Vector) -> Callable[[Vector, Vector, Vector], Vector]:
     """The closed-form forward dynamics of (1)+(36) with the parameters bound as constants.
 
     C qd is expanded from the Christoffel symbols: with D2 = dB11/dq2, D3 = dB11/dq3,

@@ -69,7 +69,8 @@ class AdaptiveTracking(_TrackingLaw):
         ref, e, ed = self._errors(m)
         y = self.arm.regressor(q, qd, ref.velocity_rad_s, ref.acceleration_rad_s2)
         theta = state.parameter_estimate
-        u = [f - kp * a - kd * b for f, kp, kd, a, b in zip(_matvec(y, theta), self.kp, self.kd, e, ed)]
+        u = [f - kp * a - kd * b
+             for f, kp, kd, a, b in zip(_matvec(y, theta), self.kp, self.kd, e, ed)]
         scale = 2.0 / (1.0 + 2.0 * sum(x * x for x in e))
         s = [self.gamma * b + scale * a for a, b in zip(e, ed)]
         k = self.beta * dt

@@ -78,7 +78,8 @@ def _track_run(args: argparse.Namespace) -> int:
 
 def _decode_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--manifest", type=Path, required=True, help="track.json from `agv track`")
-    p.add_argument("--samples", type=Path, required=True, help="CSV with header sync,code[,direction]")
+    p.add_argument("--samples", type=Path, required=True,
+                   help="CSV with header sync,code[,direction]")
     p.add_argument("--direction", default=None, help="+1, -1 or 'column' (default: column)")
     p.add_argument("--look-ahead", type=int, default=None, help="k (default: the manifest's)")
     p.add_argument("--out", type=Path, default=None, help="output CSV (default stdout)")

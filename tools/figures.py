@@ -58,7 +58,8 @@ def payload_figure(path: Path, estimates: dict[str, tuple[np.ndarray, np.ndarray
     plt.close(fig)
 
 
-def overlay_figure(path: Path, float_curves: dict[str, Curves], fixed_curves: dict[str, Curves]) -> None:
+def overlay_figure(path: Path, float_curves: dict[str, Curves],
+                   fixed_curves: dict[str, Curves]) -> None:
     """Float (solid) and fixed-point (dashed) error curves, one panel per scenario."""
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
     for ax, scenario in zip(axes.flat, sorted(fixed_curves)):

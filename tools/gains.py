@@ -51,5 +51,6 @@ def run(args: argparse.Namespace) -> int:
         verdict = "HOLDS" if c["holds"] else "FAILS"
         how = (f"margin {c['margin']:.4g}" if c["holds"]
                else f"short by {-c['margin']:.4g} (value is {100 * c['ratio']:.1f}% of the bound)")
-        print(f"  {verdict}  {c['name']:<9} {c['law']}: {c['value']:.4g} vs {c['bound']:.4g}; {how}")
+        print(f"  {verdict}  {c['name']:<9} {c['law']}: {c['value']:.4g} vs "
+              f"{c['bound']:.4g}; {how}")
     return 0

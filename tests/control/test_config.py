@@ -28,13 +28,17 @@ def test_shipped_file_is_the_paper():
 
 
 @pytest.mark.parametrize("table, key, value, message", [
-    ("controller", "kp", [10000.0, -5.0, 10000.0], r"\[controller\] kp\[1\] = -5.0 is out of range: expected 0 < kp <= 1e\+07"),
-    ("controller", "kd", [1.0, 2.0], r"\[controller\] kd = \[1.0, 2.0\]: expected a list of 3 numbers"),
+    ("controller", "kp", [10000.0, -5.0, 10000.0],
+     r"\[controller\] kp\[1\] = -5.0 is out of range: expected 0 < kp <= 1e\+07"),
+    ("controller", "kd", [1.0, 2.0],
+     r"\[controller\] kd = \[1.0, 2.0\]: expected a list of 3 numbers"),
     ("controller", "gamma", 0.0, r"\[controller\] gamma = 0.0 is out of range: expected 0 < gamma"),
     ("controller", "beta", "fast", r"\[controller\] beta = 'fast': expected a number"),
-    ("robot", "payload_kg", -1.0, r"\[robot\] payload_kg = -1.0 is out of range: expected 0 <= payload_kg"),
+    ("robot", "payload_kg", -1.0,
+     r"\[robot\] payload_kg = -1.0 is out of range: expected 0 <= payload_kg"),
     ("robot", "torque_limit_nm", [0.0, 1.0, 1.0], r"torque_limit_nm\[0\] = 0.0 is out of range"),
-    ("simulation", "substeps", 0, r"\[simulation\] substeps = 0: expected an integer 1 <= substeps"),
+    ("simulation", "substeps", 0,
+     r"\[simulation\] substeps = 0: expected an integer 1 <= substeps"),
     ("simulation", "period_s", 1.0, r"\[simulation\] period_s = 1.0 is out of range"),
 ])
 def test_out_of_range_values_name_key_value_and_range(table, key, value, message):
@@ -47,7 +51,8 @@ def test_out_of_range_values_name_key_value_and_range(table, key, value, message
 def test_unknown_and_missing_keys():
     data = _default()
     data["controller"]["kpp"] = 1.0
-    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['kpp'\] in \[controller\]; valid keys"):
+    with pytest.raises(ConfigError,
+                       match=r"unknown key\(s\) \['kpp'\] in \[controller\]; valid keys"):
         parse_config(data)
     data = _default()
     del data["controller"]["kd"]

@@ -17,7 +17,8 @@ CONFIG = load_config()
 def test_every_name_builds_and_unknown_names_list_the_choices():
     for name in regulator_names():
         assert hasattr(make_regulator(name, CONFIG, true_payload_kg=0.0), "step")
-    with pytest.raises(ValueError, match=r"controller 'lqr' is unknown: choose one of \[.*'apd_fixed'"):
+    with pytest.raises(ValueError,
+                       match=r"controller 'lqr' is unknown: choose one of \[.*'apd_fixed'"):
         make_regulator("lqr", CONFIG)
     with pytest.raises(ValueError, match=r"'apd_params_fixed' is unknown"):
         make_regulator("apd_params_fixed", CONFIG)

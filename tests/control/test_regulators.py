@@ -24,10 +24,13 @@ def _newton_equilibrium(kp, true_arm: Tomei3, model: Tomei3, q0):
              - np.array(model.gravity(tuple(q))))
         j = np.diag(kp).astype(float)
         h = 1e-7
+        def mismatch(x: np.ndarray) -> np.ndarray:
+            return np.array(true_arm.gravity(tuple(x))) - np.array(model.gravity(tuple(x)))
+
         for k in range(3):
-            dq = np.zeros(3); dq[k] = h
-            j[:, k] += ((np.array(true_arm.gravity(tuple(q + dq))) - np.array(model.gravity(tuple(q + dq))))
-                        - (np.array(true_arm.gravity(tuple(q - dq))) - np.array(model.gravity(tuple(q - dq))))) / (2 * h)
+            dq = np.zeros(3)
+            dq[k] = h
+            j[:, k] += (mismatch(q + dq) - mismatch(q - dq)) / (2 * h)
         step = np.linalg.solve(j, f)
         q -= step
         if np.max(np.abs(step)) < 1e-15:

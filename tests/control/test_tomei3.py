@@ -5,11 +5,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import given
 
 from control.dynamics import hold_and_integrate
 from control.robot import RobotModel
-from control.tomei3 import TABLE_I_A_0KG, TABLE_I_A_5KG, ArmParameters, Tomei3, end_effector_position
+from control.tomei3 import (TABLE_I_A_0KG, TABLE_I_A_5KG, ArmParameters, Tomei3,
+                            end_effector_position)
 from tests.control.strategies import joint_positions, joint_velocities, payloads, torques
 
 
@@ -37,8 +38,9 @@ def test_inertia_derivative_matches_finite_differences(q):
     d = np.array(arm.inertia_derivative(q))
     h = 1e-6
     for k in range(3):
-        qp = list(q); qm = list(q)
-        qp[k] += h; qm[k] -= h
+        qp, qm = list(q), list(q)
+        qp[k] += h
+        qm[k] -= h
         fd = (np.array(arm.inertia(tuple(qp))) - np.array(arm.inertia(tuple(qm)))) / (2 * h)
         assert np.allclose(d[k], fd, atol=1e-6)
 
@@ -49,8 +51,9 @@ def test_gravity_is_gradient_of_potential(q, m):
     h = 1e-6
     grad = []
     for k in range(3):
-        qp = list(q); qm = list(q)
-        qp[k] += h; qm[k] -= h
+        qp, qm = list(q), list(q)
+        qp[k] += h
+        qm[k] -= h
         grad.append((arm.potential(tuple(qp)) - arm.potential(tuple(qm))) / (2 * h))
     assert np.allclose(arm.gravity(q), grad, atol=1e-6)
     # and e = e_A + e_B m_p (Section VI)

@@ -36,7 +36,8 @@ def test_quintic_is_rest_to_rest_and_consistent():
 
 
 def test_adaptive_tracking_error_goes_to_zero_with_a_wrong_payload():
-    adaptive = _tracking_error(AdaptiveTracking(MODEL, TRAJ, MODEL.theta, C.kp, C.kd, T.gamma, T.beta))
+    adaptive = _tracking_error(AdaptiveTracking(MODEL, TRAJ, MODEL.theta, C.kp, C.kd, T.gamma,
+                                                T.beta))
     frozen = _tracking_error(AdaptiveTracking(MODEL, TRAJ, MODEL.theta, C.kp, C.kd, T.gamma, 1e-12))
     assert frozen[-1] > 1e-3          # without adaptation the wrong payload leaves an offset
     assert adaptive[-1] < 1e-6        # with (29) the error vanishes
