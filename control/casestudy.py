@@ -77,7 +77,8 @@ def error_mm(result: SimResult, setpoint_rad: Vector,
         return np.stack([np.cos(q[..., 0]) * reach, np.sin(q[..., 0]) * reach,
                          l2 * np.sin(q[..., 1]) + l3 * np.sin(q[..., 1] + q[..., 2])], axis=-1)
 
-    return 1000.0 * np.linalg.norm(fk(result.q_rad) - fk(np.asarray(setpoint_rad)), axis=-1)
+    dist: np.ndarray = np.linalg.norm(fk(result.q_rad) - fk(np.asarray(setpoint_rad)), axis=-1)
+    return 1000.0 * dist
 
 
 def settling_time_s(t: np.ndarray, err: np.ndarray, threshold: float) -> float | None:

@@ -81,7 +81,8 @@ class _Table:
     def __init__(self, source: str, name: str, data: Any) -> None:
         if not isinstance(data, dict):
             raise ConfigError(f"{source}: [{name}] must be a table, got {type(data).__name__}")
-        self.source, self.name, self.data, self.used = source, name, data, set()
+        self.source, self.name, self.data = source, name, data
+        self.used: set[str] = set()
 
     def _where(self, key: str) -> str:
         return f"{self.source}: [{self.name}] {key}"
@@ -112,7 +113,7 @@ class _Table:
             base = key.split("[")[0]
             raise ConfigError(f"{self._where(label)} = {value!r} is out of range: expected "
                               f"{lo_s}{base} <= {hi:g} ({unit})")
-        return value
+        return float(value)
 
     def vector(self, key: str, length: int, lo: float, hi: float, unit: str, *,
                lo_open: bool = False) -> tuple[float, ...]:
@@ -140,6 +141,10 @@ class _Table:
             where = f"[{self.name}]" if self.name else "the top level"
             raise ConfigError(f"{self.source}: unknown key(s) {unknown} in {where}; "
                               f"valid keys: {sorted(self.used)}")
+
+
+def _pair(values: tuple[float, ...]) -> tuple[float, float]:
+    return values[0], values[1]
 
 
 def load_config(path: str | Path | None = None) -> Config:
@@ -179,7 +184,7 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
     params = ArmParameters(
         a_0kg=a0, a_slope_per_kg=tuple((h - z) / 5.0 for z, h in zip(a0, a5)), b_0kg=b0,
         b_slope_per_kg=bs,
-        link_lengths_m=robot_t.vector("link_lengths_m", 2, 0.0, 10.0, "m", lo_open=True),
+        link_lengths_m=_pair(robot_t.vector("link_lengths_m", 2, 0.0, 10.0, "m", lo_open=True)),
         friction_nm_s_per_rad=robot_t.vector("friction_nm_s_per_rad", 3, 0.0, 1e5, "N m s/rad"),
     )
     robot = RobotConfig(

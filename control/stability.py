@@ -47,7 +47,8 @@ def _gravity_jacobian_norm(theta: np.ndarray, q2: np.ndarray, q3: np.ndarray) ->
     j[..., 0, 1] = -b2 * s23
     j[..., 1, 0] = -b2 * s23
     j[..., 1, 1] = -b2 * s23
-    return np.linalg.norm(j, ord=2, axis=(-2, -1))  # row/column of q1 are zero
+    norm: np.ndarray = np.linalg.norm(j, ord=2, axis=(-2, -1))  # row/column of q1 are zero
+    return norm
 
 
 def _inertia(theta: np.ndarray, q2: np.ndarray, q3: np.ndarray) -> np.ndarray:
@@ -80,7 +81,8 @@ def _coriolis_gain(theta: np.ndarray, q2: np.ndarray, q3: np.ndarray,
     chris = 0.5 * (np.einsum("...kij->...ijk", db) + np.einsum("...jik->...ijk", db)
                    - np.einsum("...ijk->...ijk", db))
     cmat = np.einsum("...ijk,dk->...dij", chris, directions)
-    return np.linalg.norm(cmat, ord=2, axis=(-2, -1)).max(axis=-1)
+    gain: np.ndarray = np.linalg.norm(cmat, ord=2, axis=(-2, -1)).max(axis=-1)
+    return gain
 
 
 def _sphere(n: int) -> np.ndarray:

@@ -25,7 +25,8 @@ Curves = dict[str, tuple[np.ndarray, np.ndarray]]  # controller -> (t_s, error_m
 
 
 def _floor(err: np.ndarray) -> np.ndarray:
-    return np.maximum(err, 1e-12)  # log axis: an exact zero would vanish
+    floored: np.ndarray = np.maximum(err, 1e-12)  # log axis: an exact zero would vanish
+    return floored
 
 
 def error_figure(path: Path, scenario: str, curves: Curves) -> None:
