@@ -92,7 +92,16 @@ class CanBackend(Backend):
 
     @classmethod
     def parse_url(cls, parsed: ParsedUrl) -> CanSettings:
+        if any(key == "plant" for key, _ in parsed.options):  # the AGV base: hal.can_agv
+            from hal.can_agv import parse_agv_url
+            return parse_agv_url(parsed)
         return parse_can_url(parsed)
+
+    def __new__(cls, settings: CanSettings, clock: Clock, config: Any = None) -> CanBackend:
+        if cls is CanBackend and getattr(settings, "plant", None) == "agv":
+            from hal.can_agv import CanAgvBackend
+            cls = CanAgvBackend
+        return super().__new__(cls)
 
     def __init__(self, settings: CanSettings, clock: Clock, config: Any = None) -> None:
         super().__init__(PlantShape(n_joints=N_JOINTS), settings.description)
