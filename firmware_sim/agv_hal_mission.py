@@ -121,7 +121,8 @@ def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None,
         obstacles = ([(o.x_m, o.y_m, o.radius_m) for o in plant.world.obstacles]
                      if plant is not None else [])
         res = MissionResult(nav.last_destination_m, true_s, nav.position_m(),
-                            nav.done and nav.state is NavState.STOP, states, wrong[0],
+                            nav.done and nav.state is NavState.STOP, states,
+                            wrong[0] if plant is not None else None,
                             bool(plant.collided) if plant is not None else False,
                             nav.message, nav._t, [], [], [], obstacles)
     return res, path

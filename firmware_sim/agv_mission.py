@@ -54,7 +54,7 @@ class MissionResult:
     final_reported_position_m: float | None
     stopped: bool
     states: list[dict[str, Any]]
-    wrong_lock_events: int
+    wrong_lock_events: int | None  # None: not scored (the plant's truth is in another process)
     collided: bool
     message: str
     duration_s: float
@@ -65,7 +65,8 @@ class MissionResult:
 
     def to_json(self) -> dict[str, Any]:
         return {"destination_m": self.destination_m,
-                "final_true_position_m": round(self.final_true_position_m, 6),
+                "final_true_position_m": (None if math.isnan(self.final_true_position_m)
+                                          else round(self.final_true_position_m, 6)),
                 "final_reported_position_m": (None if self.final_reported_position_m is None
                                               else round(self.final_reported_position_m, 6)),
                 "stopped": self.stopped, "states": self.states,

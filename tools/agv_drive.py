@@ -86,9 +86,10 @@ def run(args: argparse.Namespace) -> int:
     (args.out / "result.json").write_text(json.dumps(mission_result.to_json(), indent=1) + "\n")
     trajectory_figure(args.out / "trajectory.png", guide, mission_result)
     r = mission_result
+    truth = ("not scored: the plant's truth is in the firmware process"
+             if r.wrong_lock_events is None else f"wrong locks {r.wrong_lock_events}")
     print(f"destination {r.destination_m} m, true {r.final_true_position_m:.4f} m, reported "
-          f"{r.final_reported_position_m}, stopped={r.stopped}, wrong locks "
-          f"{r.wrong_lock_events} -> {args.out}")
+          f"{r.final_reported_position_m}, stopped={r.stopped}, {truth} -> {args.out}")
     if r.message:
         print(f"navigator: {r.message}", file=sys.stderr)
     return 0 if r.stopped and not r.collided else 1

@@ -38,8 +38,10 @@ def trajectory_figure(path_file: Path, guide: GuidePath, result: MissionResult) 
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     err = result.final_true_position_m - (result.destination_m or math.nan)
+    locks = ("wrong locks not scored" if result.wrong_lock_events is None
+             else f"wrong locks {result.wrong_lock_events}")
     ax.set_title(f"AGV mission: stopped={result.stopped}, final error {err * 1000:+.1f} mm, "
-                 f"wrong locks {result.wrong_lock_events}", fontsize=10)
+                 f"{locks}", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8, loc="best")
     fig.tight_layout()

@@ -139,6 +139,8 @@ def test_mission_over_slcan_through_rtloop_agv_drive(manifest: Path, tmp_path: P
     result = json.loads((tmp_path / "out" / "result.json").read_text())
     assert code == 0 and result["stopped"], report
     assert abs(result["final_reported_position_m"] - D_M) <= 0.005
+    # the truth lives in the firmware process: the host says so instead of claiming zero
+    assert result["final_true_position_m"] is None and result["wrong_lock_events"] is None
     found = re.search(r"agv: true arc length ([0-9.]+) m", report)
     assert found is not None, report
     assert abs(float(found.group(1)) - D_M) <= 0.005, report
