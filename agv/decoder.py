@@ -43,7 +43,7 @@ import numpy as np
 import numpy.typing as npt
 
 from agv.lfsr import windows
-from agv.track import Track
+from agv.track import NOT_ON_TRACK, Track
 
 NO_POSITION = -1  # position value in batch arrays while there is no fix
 CHUNK = 4096  # edges per vectorised block
@@ -344,7 +344,9 @@ class SerialDecoder:
         expected = vlo + self._offset
         if self._wrap:
             expected %= self._wrap
-        bad = np.flatnonzero(cells != expected)
+        # An open track's frame can expect cell -1 (just below cell 0), which equals the
+        # NOT_ON_TRACK sentinel: an off-track window must stop the run, never match it.
+        bad = np.flatnonzero((cells != expected) | (cells == NOT_ON_TRACK))
         f = int(bad[0]) if len(bad) else m
         if f == 0:
             return 0

@@ -8,8 +8,9 @@ from agv_strategies import Walk, sample_walk, tracks, walk_from_moves, walks
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agv.decoder import NO_POSITION, DecoderState, SerialDecoder
+from agv.decoder import NO_POSITION, DecoderState, DecoderStatus, SerialDecoder
 from agv.layout import build_track
+from agv.lfsr import taps_from_poly
 from agv.parallel import ParallelDecoder
 from agv.track import Track
 
@@ -83,6 +84,22 @@ def test_sampled_walk_with_jitter_and_reversals_decodes_every_edge(data: st.Data
                                   for s in statuses]
 
 
+def assert_batch_equals_streaming(track: Track, bits: list[int], directions: list[int],
+                                  split: int) -> list[DecoderStatus]:
+    """Batch path (in two calls, split at ``split``) against edge-by-edge streaming;
+    returns the streaming statuses."""
+    stream = SerialDecoder(track)
+    expected = [stream.clock_bit(b, d) for b, d in zip(bits, directions)]
+    batch = SerialDecoder(track)
+    s1, p1 = batch.clock_bits(bits[:split], directions[:split])
+    s2, p2 = batch.clock_bits(bits[split:], directions[split:])
+    assert np.concatenate((s1, s2)).tolist() == [int(s.state) for s in expected]
+    assert np.concatenate((p1, p2)).tolist() == [
+        NO_POSITION if s.position is None else s.position for s in expected]
+    assert batch.counters == stream.counters and batch.status == stream.status
+    return expected
+
+
 @settings(max_examples=80, deadline=None)
 @given(st.data())
 def test_batch_path_equals_streaming_even_with_garbage(data: st.DataObject) -> None:
@@ -91,16 +108,25 @@ def test_batch_path_equals_streaming_even_with_garbage(data: st.DataObject) -> N
     bits = list(walk.bits)
     for i in data.draw(st.lists(st.integers(0, len(bits) - 1), max_size=4)):
         bits[i] ^= 1
-    stream = SerialDecoder(track)
-    expected = [stream.clock_bit(b, d) for b, d in zip(bits, walk.directions)]
     split = data.draw(st.integers(0, len(bits)))
-    batch = SerialDecoder(track)
-    s1, p1 = batch.clock_bits(bits[:split], walk.directions[:split])
-    s2, p2 = batch.clock_bits(bits[split:], walk.directions[split:])
-    assert np.concatenate((s1, s2)).tolist() == [int(s.state) for s in expected]
-    assert np.concatenate((p1, p2)).tolist() == [
-        NO_POSITION if s.position is None else s.position for s in expected]
-    assert batch.counters == stream.counters and batch.status == stream.status
+    assert_batch_equals_streaming(track, bits, walk.directions, split)
+
+
+@pytest.mark.parametrize("split", [0, 36, 37])
+def test_batch_path_stops_at_off_track_window_expected_below_cell_0(split: int) -> None:
+    """Regression (hypothesis seed 127). 11 cells 1,0,0,0,1,1,1,1,0,1,0 (n = 4):
+    34 re-reads of cell 10 at the track end, then cells 9..6 moving -1 with cell 9
+    flipped. Cells 7..10 read 1,0,0,0 = W(0): a wrong TENTATIVE fix at cell 0 (edge 36).
+    Edge 37 then reads 1,1,0,0, which is not on the track, while the fix expects
+    cell -1; the batch path took the NOT_ON_TRACK sentinel (-1) for that cell."""
+    track = build_track([0.11], 0.01, poly=taps_from_poly(25))
+    walk = walk_from_moves(track, track.cells - 1, [1] * 34 + [-1] * 4)
+    assert walk.cells == [10] * 34 + [9, 8, 7, 6]
+    bits = list(walk.bits)
+    bits[34] ^= 1
+    statuses = assert_batch_equals_streaming(track, bits, walk.directions, split)
+    assert (statuses[36].state, statuses[36].position) == (TENTATIVE, 0)
+    assert statuses[37].state is DecoderState.ACQUIRING and statuses[37].position is None
 
 
 @settings(max_examples=60, deadline=None)
