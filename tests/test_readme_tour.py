@@ -61,6 +61,7 @@ def test_readme_tour_runs_in_a_fresh_environment(tmp_path: Path) -> None:
     assert "#define" in (out / "apd_fixed.h").read_text()
     decoded = (out / "slcan.txt").read_text().splitlines()
     assert len(decoded) > 10_000 and any("TORQUE_CMD(" in line for line in decoded)
+    assert all(" :: " in line for line in decoded)  # cantools decoded every logged frame
     result = json.loads((out / "agv" / "result.json").read_text())
     assert result["stopped"] is True and result["wrong_lock_events"] == 0
     assert abs(result["final_true_position_m"] - 8.0) <= 0.005
