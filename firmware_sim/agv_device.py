@@ -23,7 +23,7 @@ from firmware_sim.agv_mission import MissionSpec
 from firmware_sim.agv_plant import AgvPlant
 from firmware_sim.agv_world import Obstacle, World
 from firmware_sim.device import Frame, TxCounters
-from firmware_sim.drive import AGV_PROFILE, DriveSettings, DriveUnit
+from firmware_sim.drive import AGV_PROFILE, DriveDevice, DriveSettings, DriveUnit
 from hal.wire import (
     CONTROL_ID,
     HOST_HEARTBEAT_ID,
@@ -32,7 +32,6 @@ from hal.wire import (
     WHEEL_CMD_ID,
     WHEEL_ODOMETRY_ID,
     HeadReading,
-    NodeState,
     encode_range_sensor,
     encode_reading_heads,
     encode_wheel_odometry,
@@ -54,7 +53,7 @@ def build_plant(spec: MissionSpec) -> AgvPlant:
                     spec.seed, spec.settings.start_orientation)
 
 
-class AgvDevice:
+class AgvDevice(DriveDevice):
     """Drive + base + heads + range sensor of the AGV as one bus device (module doc)."""
 
     name = "AGV_DRIVE"
@@ -71,16 +70,6 @@ class AgvDevice:
         self.plant = build_plant(spec)
         self._tx = TxCounters()
         self.steps = 0
-
-    @property
-    def state(self) -> NodeState:
-        return self.drive.state
-
-    def on_frame(self, arbitration_id: int, data: bytes, now_s: float) -> bool:
-        return self.drive.on_frame(arbitration_id, data, now_s)
-
-    def housekeeping(self, now_s: float) -> list[Frame]:
-        return self.drive.tick(now_s)
 
     def step(self, dt_s: float, now_s: float) -> None:
         base = self.plant.base
@@ -101,9 +90,6 @@ class AgvDevice:
                 (WHEEL_ODOMETRY_ID, encode_wheel_odometry(wrap_ticks(left), wrap_ticks(right),
                                                           tx(WHEEL_ODOMETRY_ID))),
                 (RANGE_SENSOR_ID, encode_range_sensor(distance, tx(RANGE_SENSOR_ID)))]
-
-    def raise_fault(self, code: int, channel: int, now_s: float) -> None:
-        self.drive.raise_fault(code, channel, now_s)
 
     def shutdown(self, now_s: float) -> list[Frame]:
         frames = self.drive.shutdown(now_s)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from control.casestudy import initial_offset_rad
 from control.config import Config
 from firmware_sim.device import Frame, TxCounters
-from firmware_sim.drive import ArmDrive, DriveSettings
+from firmware_sim.drive import ArmDrive, DriveDevice, DriveSettings
 from firmware_sim.encoder import JointSensor
 from firmware_sim.plant import ArmPlant
 from hal.wire import (
@@ -91,7 +91,7 @@ class ArmSettings:
         return q0
 
 
-class ArmDevice:
+class ArmDevice(DriveDevice):
     """Drive + plant + encoders of the 3-joint arm as one bus device (see the module doc)."""
 
     name = "ARM_DRIVE"
@@ -112,16 +112,6 @@ class ArmDevice:
         self._tx = TxCounters()
         self._pos_limit_rad = _POS.raw_max * math.tau / arm.counts_per_rev
         self.steps = 0
-
-    @property
-    def state(self) -> NodeState:
-        return self.drive.state
-
-    def on_frame(self, arbitration_id: int, data: bytes, now_s: float) -> bool:
-        return self.drive.on_frame(arbitration_id, data, now_s)
-
-    def housekeeping(self, now_s: float) -> list[Frame]:
-        return self.drive.tick(now_s)
 
     def step(self, dt_s: float, now_s: float) -> None:
         plant, drive = self.plant, self.drive
@@ -152,9 +142,6 @@ class ArmDevice:
                 torque_limited=drive.torque_limited[j], fault=fault,
                 counts_per_rev=self.arm.counts_per_rev)))
         return frames
-
-    def raise_fault(self, code: int, channel: int, now_s: float) -> None:
-        self.drive.raise_fault(code, channel, now_s)
 
     def shutdown(self, now_s: float) -> list[Frame]:
         frames = self.drive.shutdown(now_s)

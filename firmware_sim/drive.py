@@ -411,3 +411,26 @@ class DriveUnit:
 
 
 ArmDrive = DriveUnit   # the arm's drive: DriveUnit with ARM_PROFILE (the default)
+
+
+class DriveDevice:
+    """The part of a bus ``Device`` that is its drive unit: state, frames in, timers, faults.
+
+    A device (the arm, the AGV base) sets ``self.drive`` and adds its plant: ``step``,
+    ``cyclic_frames`` and ``shutdown``.
+    """
+
+    drive: DriveUnit
+
+    @property
+    def state(self) -> NodeState:
+        return self.drive.state
+
+    def on_frame(self, arbitration_id: int, data: bytes, now_s: float) -> bool:
+        return self.drive.on_frame(arbitration_id, data, now_s)
+
+    def housekeeping(self, now_s: float) -> list[Frame]:
+        return self.drive.tick(now_s)
+
+    def raise_fault(self, code: int, channel: int, now_s: float) -> None:
+        self.drive.raise_fault(code, channel, now_s)
