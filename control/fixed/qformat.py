@@ -73,26 +73,12 @@ def sat64(x: int, sat: Saturations) -> int:
 
 def add64(a: int, b: int, sat: Saturations) -> int:
     """a + b in int64_t, saturating."""
-    x = a + b
-    if x > INT64_MAX:
-        sat.count += 1
-        return INT64_MAX
-    if x < INT64_MIN:
-        sat.count += 1
-        return INT64_MIN
-    return x
+    return sat64(a + b, sat)
 
 
 def mul64(a: int, b: int, sat: Saturations) -> int:
     """a * b in int64_t, saturating (int32 x int32 never saturates)."""
-    x = a * b
-    if x > INT64_MAX:
-        sat.count += 1
-        return INT64_MAX
-    if x < INT64_MIN:
-        sat.count += 1
-        return INT64_MIN
-    return x
+    return sat64(a * b, sat)
 
 
 def rshift(x: int, s: int, sat: Saturations) -> int:
@@ -107,13 +93,7 @@ def rshift(x: int, s: int, sat: Saturations) -> int:
             x = INT64_MAX
         return x >> s
     if s < 0:
-        x <<= -s
-        if x > INT64_MAX:
-            sat.count += 1
-            return INT64_MAX
-        if x < INT64_MIN:
-            sat.count += 1
-            return INT64_MIN
+        return sat64(x << -s, sat)
     return x
 
 
@@ -134,14 +114,7 @@ def mul_shift(a: int, b: int, s: int, sat: Saturations) -> int:
 
 def mul_shift32(a: int, b: int, s: int, sat: Saturations) -> int:
     """sat32(mul_shift(a, b, s)): a product rounded into an int32_t word."""
-    x = mul_shift(a, b, s, sat)
-    if x > INT32_MAX:
-        sat.count += 1
-        return INT32_MAX
-    if x < INT32_MIN:
-        sat.count += 1
-        return INT32_MIN
-    return x
+    return sat32(mul_shift(a, b, s, sat), sat)
 
 
 def div_round(num: int, den: int, sat: Saturations) -> int:
