@@ -26,7 +26,8 @@ import time
 from dataclasses import dataclass, fields
 from typing import Any
 
-from hal.can_agv_receive import STATE_NAMES, AgvCycleReceiver, AgvOdometry, agv_measurement
+from hal.can_agv_receive import AGV_FRAMES, STATE_NAMES, AgvOdometry, agv_measurement
+from hal.can_receive import CycleReceiver
 from hal.can_backend import CONTROL_GAP_S, FIRST_SAMPLE_TIMEOUT_S, CanBackend, _NoSample
 from hal.can_faults import FaultKind, can_error
 from hal.can_settings import GRAMMAR, CanSettings, parse_can_url
@@ -113,8 +114,8 @@ class CanAgvBackend(CanBackend):
 
     def _reset_session(self) -> None:
         super()._reset_session()
-        self._rx = AgvCycleReceiver(self.description,  # type: ignore[assignment]
-                                    self.settings.max_delta_counter, self.stats)
+        self._rx = CycleReceiver(self.description, AGV_FRAMES, self.settings.max_delta_counter,
+                                 self.stats)
         self._odometry = AgvOdometry(self.settings.counts_per_rev)
         self._held = (0.0, 0.0)
 

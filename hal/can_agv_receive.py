@@ -2,10 +2,11 @@
 
 Per cycle AGV_DRIVE sends READING_HEADS, WHEEL_ODOMETRY and RANGE_SENSOR, each checked by
 its own ``E2EReceiver``; a measurement is fresh only when all three are fresh in the cycle.
-:class:`AgvCycleReceiver` has the interface of ``hal.can_receive.CycleReceiver`` (the arm's):
-``receive`` takes frames until each stream has one or the wait is over, then drains what is
-queued (the newest wins); AGV_FAULT / AGV_HEARTBEAT update ``device_fault`` /
-``device_state`` and one that must stop an active run is raised after the cycle.
+:data:`AGV_FRAMES` is the AGV's profile for ``hal.can_receive.CycleReceiver`` (the arm uses
+the same receiver): ``receive`` takes frames until each stream has one or the wait is over,
+then drains what is queued (the newest wins); AGV_FAULT / AGV_HEARTBEAT update
+``device_fault`` / ``device_state`` and one that must stop an active run is raised after the
+cycle.
 
 Conversion (:func:`agv_measurement`):
 
@@ -24,30 +25,19 @@ No python-can here (messages come from ``hal.can_link``; only id, data and flags
 from __future__ import annotations
 
 import math
-import time
-from collections.abc import Callable
 from typing import Any
 
-from hal.can_faults import FaultKind, can_error
-from hal.can_receive import CanCounters
-from hal.errors import HalError
+from hal.can_receive import DeviceFrames
 from hal.records import HeadSample, Measurement
 from hal.wire import (
     AGV_FAULT_ID,
     AGV_HEARTBEAT_ID,
     CONTROL_ID,
-    FRESH,
     HOST_HEARTBEAT_ID,
     RANGE_SENSOR_ID,
     READING_HEADS_ID,
     WHEEL_CMD_ID,
     WHEEL_ODOMETRY_ID,
-    E2EReceiver,
-    E2EStatus,
-    FaultCode,
-    NodeState,
-    decode_fault,
-    decode_heartbeat,
     decode_range_sensor,
     decode_reading_heads,
     decode_wheel_odometry,
@@ -56,13 +46,6 @@ from hal.wire import (
 
 STATE_IDS = (READING_HEADS_ID, WHEEL_ODOMETRY_ID, RANGE_SENSOR_ID)
 STATE_NAMES = "READING_HEADS, WHEEL_ODOMETRY, RANGE_SENSOR"
-N_STREAMS = len(STATE_IDS)
-_SLOT_OF_ID = {fid: k for k, fid in enumerate(STATE_IDS)}
-_OWN_IDS = frozenset({WHEEL_CMD_ID, CONTROL_ID, HOST_HEARTBEAT_ID})
-_BAD_STATES = frozenset({NodeState.FAULT, NodeState.ESTOP})
-_ACCEPTED = FRESH | {E2EStatus.WRONG_SEQUENCE}
-_E2E_NAMES = ("initial", "ok", "ok_some_lost", "repeated", "wrong_sequence", "error",
-              "lost_frames")
 _CHANNELS = {1: "the left wheel", 2: "the right wheel"}
 
 
@@ -113,94 +96,13 @@ def agv_measurement(samples: list[Any], odometry: AgvOdometry, stamp_s: float,
     return Measurement(stamp_s, angles, speeds, heads, True, sequence, samples[2])
 
 
-class AgvCycleReceiver:
-    """Per-cycle reception for the AGV base (see the module docstring)."""
+def _where(channel: int) -> str:
+    if channel in _CHANNELS:
+        return _CHANNELS[channel]
+    return f"reading head {channel - 2}" if channel else "the unit"
 
-    def __init__(self, description: str, max_delta_counter: int, stats: CanCounters) -> None:
-        self.description = description
-        self.stats = stats
-        self.streams = tuple(E2EReceiver.for_frame(fid, max_delta_counter) for fid in STATE_IDS)
-        self._fault_rx = E2EReceiver.for_frame(AGV_FAULT_ID, 14)
-        self._heartbeat_rx = E2EReceiver.for_frame(AGV_HEARTBEAT_ID, 14)
-        self.device_state: NodeState | None = None
-        self.device_fault: FaultCode | None = None
 
-    def restart_sequence(self) -> None:
-        """Forget the streams' last counters (after dropping a backlog)."""
-        for rx in self.streams:
-            rx.reset()
-
-    def e2e_counts(self) -> dict[str, int]:
-        """State-frame E2E totals over the three streams, ``state_<status>``."""
-        out = {f"state_{n}": sum(getattr(rx.counts, n) for rx in self.streams)
-               for n in _E2E_NAMES}
-        out["state_crc_error"] = out.pop("state_error")
-        return out
-
-    def receive(self, link: Any, wait_s: float, now: Callable[[], float],
-                active: bool) -> tuple[list[Any], float, int]:
-        """(fresh sample per stream or None, stamp of the newest, streams heard from)."""
-        link.check_bus_state()
-        monotonic = time.monotonic
-        deadline = monotonic() + wait_s
-        samples: list[Any] = [None] * N_STREAMS
-        seen = [False] * N_STREAMS
-        n_seen = 0
-        stamp = 0.0
-        fault: HalError | None = None
-        timeout = 0.0
-        while True:
-            msg = link.recv(timeout)
-            if msg is None:
-                if n_seen == N_STREAMS:
-                    break
-                timeout = deadline - monotonic()
-                if timeout <= 0.0:
-                    break
-                continue
-            t = now()
-            self.stats.frames_received += 1
-            k = _SLOT_OF_ID.get(msg.arbitration_id)
-            if k is not None and not msg.is_error_frame and not msg.is_remote_frame:
-                if not seen[k]:
-                    seen[k] = True
-                    n_seen += 1
-                if self.streams[k].check(msg.data) in FRESH:
-                    samples[k] = decode_state(k, bytes(msg.data))
-                    stamp = t
-            else:
-                fault = fault or self.system_frame(link, msg, active)
-            timeout = 0.0 if n_seen == N_STREAMS else max(0.0, deadline - monotonic())
-        if fault is not None:
-            raise fault
-        return samples, stamp, n_seen
-
-    def system_frame(self, link: Any, msg: Any, active: bool) -> HalError | None:
-        """Handle a non-state frame; the fault it reports (raised after the cycle), or None."""
-        link.check_error_frame(msg)
-        fid, data = msg.arbitration_id, bytes(msg.data)
-        if fid == AGV_FAULT_ID:
-            if self._fault_rx.check(data) not in _ACCEPTED:
-                self.stats.bad_system_frames += 1
-                return None
-            report = decode_fault(data, "AGV_DRIVE")
-            self.device_fault = report.code if report.active else None
-            if not (report.active and active):
-                return None
-            ch = report.channel
-            where = _CHANNELS.get(ch, f"reading head {ch - 2}" if ch else "the unit")
-            return can_error(self.description, FaultKind.DEVICE_FAULT,
-                             f"the AGV reports {report.code.name} on {where}")
-        if fid == AGV_HEARTBEAT_ID:
-            if self._heartbeat_rx.check(data) not in _ACCEPTED:
-                self.stats.bad_system_frames += 1
-                return None
-            self.stats.heartbeats += 1
-            self.device_state = decode_heartbeat(data, "AGV_DRIVE").state
-            if active and self.device_state in _BAD_STATES:
-                return can_error(self.description, FaultKind.DEVICE_STATE,
-                                 f"the AGV's heartbeat says {self.device_state.name}")
-            return None
-        if fid not in _OWN_IDS:
-            self.stats.unknown_frames += 1
-        return None
+# The AGV base for hal.can_receive.CycleReceiver: its three state streams and system frames.
+AGV_FRAMES = DeviceFrames("AGV_DRIVE", "the AGV", STATE_IDS, decode_state, AGV_FAULT_ID,
+                          AGV_HEARTBEAT_ID, frozenset({WHEEL_CMD_ID, CONTROL_ID,
+                                                       HOST_HEARTBEAT_ID}), _where)

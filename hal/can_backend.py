@@ -57,7 +57,7 @@ from typing import Any
 from hal.backend import Backend, State
 from hal.can_faults import CanFaultError, FaultKind, can_error
 from hal.can_link import CanLink
-from hal.can_receive import N_JOINTS, CanCounters, CycleReceiver
+from hal.can_receive import N_JOINTS, CanCounters, CycleReceiver, arm_frames
 from hal.can_settings import GRAMMAR, CanSettings, parse_can_url
 from hal.clock import Clock
 from hal.errors import HalError
@@ -115,8 +115,8 @@ class CanBackend(Backend):
     def _reset_session(self) -> None:
         self.stats = CanCounters()
         s = self.settings
-        self._rx = CycleReceiver(self.description, s.counts_per_rev, s.max_delta_counter,
-                                 self.stats)
+        self._rx = CycleReceiver(self.description, arm_frames(s.counts_per_rev),
+                                 s.max_delta_counter, self.stats)
         self._tx_torque = self._tx_control = self._tx_heartbeat = 0
         self._held: tuple[float, ...] = (0.0,) * N_JOINTS
         self._sent_since_read = False

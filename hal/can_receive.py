@@ -1,10 +1,11 @@
 """The receive half of a CAN cycle: joint states through E2E, the drive's system frames, counts.
 
-A :class:`CycleReceiver` owns one ``E2EReceiver`` per JOINTn_STATE stream (and one each for
-ARM_FAULT and ARM_HEARTBEAT). :meth:`CycleReceiver.receive` takes frames from the link until
-every joint has one or the wait is over, then drains what is queued, so the newest frame per
-joint wins; it never waits on a single reply. Frames are stamped with the caller's clock when
-this loop gets them. Fault and heartbeat frames update :attr:`device_fault` /
+A :class:`CycleReceiver` owns one ``E2EReceiver`` per cyclic state stream of its device (the
+arm's JOINTn_STATE, see :func:`arm_frames`; the AGV's in ``hal.can_agv_receive``) and one
+each for its fault and heartbeat frames. :meth:`CycleReceiver.receive` takes frames from the
+link until every stream has one or the wait is over, then drains what is queued, so the newest
+frame per stream wins; it never waits on a single reply. Frames are stamped with the caller's
+clock when this loop gets them. Fault and heartbeat frames update :attr:`device_fault` /
 :attr:`device_state`; one that must stop an active run is raised after the cycle's frames
 are taken. No python-can here: frames arrive as python-can messages from ``hal.can_link``,
 but only their ``arbitration_id``, ``data`` and flags are read.
@@ -30,7 +31,6 @@ from hal.wire import (
     E2EReceiver,
     E2EStatus,
     FaultCode,
-    JointState,
     NodeState,
     decode_fault,
     decode_heartbeat,
@@ -38,7 +38,6 @@ from hal.wire import (
 )
 
 N_JOINTS = len(JOINT_STATE_IDS)
-_JOINT_OF_ID = {fid: j for j, fid in enumerate(JOINT_STATE_IDS)}
 _OWN_IDS = frozenset({TORQUE_CMD_ID, CONTROL_ID, HOST_HEARTBEAT_ID})
 _BAD_STATES = frozenset({NodeState.FAULT, NodeState.ESTOP})
 _ACCEPTED = FRESH | {E2EStatus.WRONG_SEQUENCE}  # system frames: a jump is still news
@@ -63,41 +62,73 @@ class CanCounters:
     discarded: int = 0          # stale frames dropped unread at activate()
 
 
-class CycleReceiver:
-    """Per-cycle reception for the arm drive (see the module docstring)."""
+@dataclass(frozen=True)
+class DeviceFrames:
+    """What one drive unit sends and how errors name it: the profile of a CycleReceiver.
 
-    def __init__(self, description: str, counts_per_rev: int, max_delta_counter: int,
+    node: the DBC node ("ARM_DRIVE", "AGV_DRIVE"); noun: how messages name it ("the drive");
+    state_ids: its cyclic state frames, one stream each; decode(stream, data): a fresh
+    frame's sample; fault_id / heartbeat_id: its system frames; own_ids: the frames the host
+    sends itself (heard back, not unknown); where(channel): the fault channel's name.
+    """
+
+    node: str
+    noun: str
+    state_ids: tuple[int, ...]
+    decode: Callable[[int, bytes], Any]
+    fault_id: int
+    heartbeat_id: int
+    own_ids: frozenset[int]
+    where: Callable[[int], str]
+
+
+def arm_frames(counts_per_rev: int) -> DeviceFrames:
+    """The arm's three-axis drive unit: JOINT1..3_STATE, ARM_FAULT, ARM_HEARTBEAT."""
+    return DeviceFrames(
+        "ARM_DRIVE", "the drive", JOINT_STATE_IDS,
+        lambda j, data: decode_joint_state(data, j + 1, counts_per_rev),
+        ARM_FAULT_ID, ARM_HEARTBEAT_ID, _OWN_IDS,
+        lambda ch: f"joint {ch}" if ch else "the unit")
+
+
+class CycleReceiver:
+    """Per-cycle reception of one drive unit's frames (see the module docstring)."""
+
+    def __init__(self, description: str, frames: DeviceFrames, max_delta_counter: int,
                  stats: CanCounters) -> None:
         self.description = description
-        self.counts_per_rev = counts_per_rev
+        self.frames = frames
         self.stats = stats
-        self.joints = tuple(E2EReceiver.for_frame(fid, max_delta_counter)
-                            for fid in JOINT_STATE_IDS)
-        self._fault_rx = E2EReceiver.for_frame(ARM_FAULT_ID, 14)
-        self._heartbeat_rx = E2EReceiver.for_frame(ARM_HEARTBEAT_ID, 14)
+        self.streams = tuple(E2EReceiver.for_frame(fid, max_delta_counter)
+                             for fid in frames.state_ids)
+        self._slot_of_id = {fid: k for k, fid in enumerate(frames.state_ids)}
+        self._fault_rx = E2EReceiver.for_frame(frames.fault_id, 14)
+        self._heartbeat_rx = E2EReceiver.for_frame(frames.heartbeat_id, 14)
         self.device_state: NodeState | None = None
         self.device_fault: FaultCode | None = None
 
     def restart_sequence(self) -> None:
-        """Forget the joint streams' last counters (after dropping a backlog)."""
-        for rx in self.joints:
+        """Forget the state streams' last counters (after dropping a backlog)."""
+        for rx in self.streams:
             rx.reset()
 
     def e2e_counts(self) -> dict[str, int]:
-        """Joint-state E2E totals over the three joints, ``state_<status>``."""
-        out = {f"state_{n}": sum(getattr(rx.counts, n) for rx in self.joints)
+        """State-frame E2E totals over the streams, ``state_<status>``."""
+        out = {f"state_{n}": sum(getattr(rx.counts, n) for rx in self.streams)
                for n in _E2E_NAMES}
         out["state_crc_error"] = out.pop("state_error")
         return out
 
     def receive(self, link: Any, wait_s: float, now: Callable[[], float],
-                active: bool) -> tuple[list[JointState | None], float, int]:
-        """(fresh sample per joint or None, stamp of the newest, joints heard from)."""
+                active: bool) -> tuple[list[Any], float, int]:
+        """(fresh sample per stream or None, stamp of the newest, streams heard from)."""
         link.check_bus_state()
         monotonic = time.monotonic
         deadline = monotonic() + wait_s
-        samples: list[JointState | None] = [None] * N_JOINTS
-        seen = [False] * N_JOINTS
+        n_streams = len(self.streams)
+        slot_of_id, decode = self._slot_of_id, self.frames.decode
+        samples: list[Any] = [None] * n_streams
+        seen = [False] * n_streams
         n_seen = 0
         stamp = 0.0
         fault: HalError | None = None
@@ -105,7 +136,7 @@ class CycleReceiver:
         while True:
             msg = link.recv(timeout)
             if msg is None:
-                if n_seen == N_JOINTS:
+                if n_seen == n_streams:
                     break
                 timeout = deadline - monotonic()
                 if timeout <= 0.0:
@@ -113,49 +144,49 @@ class CycleReceiver:
                 continue
             t = now()
             self.stats.frames_received += 1
-            j = _JOINT_OF_ID.get(msg.arbitration_id)
-            if j is not None and not msg.is_error_frame and not msg.is_remote_frame:
-                if not seen[j]:
-                    seen[j] = True
+            k = slot_of_id.get(msg.arbitration_id)
+            if k is not None and not msg.is_error_frame and not msg.is_remote_frame:
+                if not seen[k]:
+                    seen[k] = True
                     n_seen += 1
-                if self.joints[j].check(msg.data) in FRESH:
-                    samples[j] = decode_joint_state(msg.data, j + 1, self.counts_per_rev)
+                if self.streams[k].check(msg.data) in FRESH:
+                    samples[k] = decode(k, bytes(msg.data))
                     stamp = t
             else:
                 fault = fault or self.system_frame(link, msg, active)
-            timeout = 0.0 if n_seen == N_JOINTS else max(0.0, deadline - monotonic())
+            timeout = 0.0 if n_seen == n_streams else max(0.0, deadline - monotonic())
         if fault is not None:
             raise fault
         return samples, stamp, n_seen
 
     def system_frame(self, link: Any, msg: Any, active: bool) -> HalError | None:
-        """Handle a non-joint frame; the fault it reports (to raise after the cycle), or None.
+        """Handle a non-state frame; the fault it reports (to raise after the cycle), or None.
 
         An error frame raises at once (``link.check_error_frame``).
         """
         link.check_error_frame(msg)
+        f = self.frames
         fid, data = msg.arbitration_id, bytes(msg.data)
-        if fid == ARM_FAULT_ID:
+        if fid == f.fault_id:
             if self._fault_rx.check(data) not in _ACCEPTED:
                 self.stats.bad_system_frames += 1
                 return None
-            report = decode_fault(data, "ARM_DRIVE")
+            report = decode_fault(data, f.node)
             self.device_fault = report.code if report.active else None
             if not (report.active and active):
                 return None
-            where = f"joint {report.channel}" if report.channel else "the unit"
             return can_error(self.description, FaultKind.DEVICE_FAULT,
-                             f"the drive reports {report.code.name} on {where}")
-        if fid == ARM_HEARTBEAT_ID:
+                             f"{f.noun} reports {report.code.name} on {f.where(report.channel)}")
+        if fid == f.heartbeat_id:
             if self._heartbeat_rx.check(data) not in _ACCEPTED:
                 self.stats.bad_system_frames += 1
                 return None
             self.stats.heartbeats += 1
-            self.device_state = decode_heartbeat(data, "ARM_DRIVE").state
+            self.device_state = decode_heartbeat(data, f.node).state
             if active and self.device_state in _BAD_STATES:
                 return can_error(self.description, FaultKind.DEVICE_STATE,
-                                 f"the drive's heartbeat says {self.device_state.name}")
+                                 f"{f.noun}'s heartbeat says {self.device_state.name}")
             return None
-        if fid not in _OWN_IDS:
+        if fid not in f.own_ids:
             self.stats.unknown_frames += 1
         return None
