@@ -28,7 +28,7 @@ from typing import Any
 
 from hal.can_agv_receive import AGV_FRAMES, STATE_NAMES, AgvOdometry, agv_measurement
 from hal.can_receive import CycleReceiver
-from hal.can_backend import CONTROL_GAP_S, FIRST_SAMPLE_TIMEOUT_S, CanBackend, _NoSample
+from hal.can_backend import FIRST_SAMPLE_TIMEOUT_S, CanBackend, _NoSample
 from hal.can_faults import FaultKind, can_error
 from hal.can_settings import GRAMMAR, CanSettings, parse_can_url
 from hal.clock import Clock
@@ -37,11 +37,8 @@ from hal.records import Command, Measurement, PlantShape
 from hal.url import Options, ParsedUrl
 from hal.wire import (
     AGV_HEARTBEAT_ID,
-    CONTROL_ID,
     WHEEL_CMD_ID,
-    ControlRequest,
     ControlTarget,
-    encode_control,
     encode_wheel_command,
     frame_spec,
     next_counter,
@@ -102,6 +99,7 @@ class CanAgvBackend(CanBackend):
     """The AGV base on a CAN bus (see the module docstring)."""
 
     GRAMMAR = AGV_GRAMMAR
+    CONTROL_TARGET = ControlTarget.AGV_DRIVE
     settings: AgvCanSettings
 
     @classmethod
@@ -148,17 +146,6 @@ class CanAgvBackend(CanBackend):
         self.stats.frames_sent += 1
         self._held = torques
         self._sent_since_read = True
-
-    def _send_control(self, request: ControlRequest) -> None:
-        link = self._link
-        assert link is not None
-        gap = self._t_control + CONTROL_GAP_S - time.monotonic()
-        if gap > 0.0:
-            time.sleep(gap)
-        link.send(CONTROL_ID, encode_control(request, ControlTarget.AGV_DRIVE, self._tx_control))
-        self._t_control = time.monotonic()
-        self._tx_control = next_counter(self._tx_control)
-        self.stats.frames_sent += 1
 
     # --- configure helpers (messages name the AGV's frames) ------------------------------
     def _wait_for_heartbeat(self, limit_s: float) -> None:

@@ -89,6 +89,7 @@ class CanBackend(Backend):
     """The arm drive on a CAN bus (see the module docstring)."""
 
     GRAMMAR = GRAMMAR
+    CONTROL_TARGET = ControlTarget.ARM_DRIVE  # the unit CONTROL frames address
 
     @classmethod
     def parse_url(cls, parsed: ParsedUrl) -> CanSettings:
@@ -301,7 +302,7 @@ class CanBackend(Backend):
         gap = self._t_control + CONTROL_GAP_S - time.monotonic()
         if gap > 0.0:
             time.sleep(gap)
-        link.send(CONTROL_ID, encode_control(request, ControlTarget.ARM_DRIVE, self._tx_control))
+        link.send(CONTROL_ID, encode_control(request, self.CONTROL_TARGET, self._tx_control))
         self._t_control = time.monotonic()
         self._tx_control = next_counter(self._tx_control)
         self.stats.frames_sent += 1
