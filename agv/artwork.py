@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from agv.track import Track
+from rtloop.agv.track import Track
 
 MARGIN_MM = 12.0
 GAP_MM = 4.0

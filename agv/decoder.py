@@ -42,8 +42,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from agv.lfsr import windows
-from agv.track import NOT_ON_TRACK, Track
+from rtloop.agv.lfsr import windows
+from rtloop.agv.track import NOT_ON_TRACK, Track
 
 NO_POSITION = -1  # position value in batch arrays while there is no fix
 CHUNK = 4096  # edges per vectorised block

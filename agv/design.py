@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agv.gf2 import MAX_DEGREE, is_primitive
-from agv.lfsr import PRIMITIVE_TAPS, Lfsr, poly_from_taps
+from rtloop.agv.gf2 import MAX_DEGREE, is_primitive
+from rtloop.agv.lfsr import PRIMITIVE_TAPS, Lfsr, poly_from_taps
 
 MAX_TABLE_DEGREE = 24  # flat lookup table of 2**24 int32 = 64 MiB
 

@@ -16,9 +16,9 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from agv.design import MAX_TABLE_DEGREE, open_track_degree, rank_polynomials, smallest_degree
-from agv.lfsr import PRIMITIVE_TAPS, Lfsr
-from agv.track import Segment, Track
+from rtloop.agv.design import MAX_TABLE_DEGREE, open_track_degree, rank_polynomials, smallest_degree
+from rtloop.agv.lfsr import PRIMITIVE_TAPS, Lfsr
+from rtloop.agv.track import Segment, Track
 
 MAX_SHIFT_TRIES = 512
 DEFAULT_SEGMENT_NAMES = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"

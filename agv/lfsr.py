@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from agv.gf2 import MAX_DEGREE, MIN_DEGREE, NotPrimitiveError, degree, format_poly, is_primitive
+from rtloop.agv.gf2 import MAX_DEGREE, MIN_DEGREE, NotPrimitiveError, degree, format_poly, is_primitive
 
 CONVENTION = (
     "fibonacci; taps (n,a,b,...) mean s[k+n] = s[k] ^ s[k+n-a] ^ s[k+n-b] ^ ...; "

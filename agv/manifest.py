@@ -11,8 +11,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from agv.lfsr import CONVENTION, Lfsr, poly_from_taps
-from agv.track import Segment, Track
+from rtloop.agv.lfsr import CONVENTION, Lfsr, poly_from_taps
+from rtloop.agv.track import Segment, Track
 
 FORMAT = "rtloop-agv-track"
 VERSION = 1
@@ -21,7 +21,7 @@ SYNC_CONVENTION = "sync level = floor(x/q + 1/2) mod 2; the edge at x = (k + 1/2
 
 def to_manifest(track: Track, look_ahead: int | None = None) -> dict[str, Any]:
     """JSON-ready manifest of ``track``; ``look_ahead`` is the recommended decoder k."""
-    from agv.design import min_distance
+    from rtloop.agv.design import min_distance
 
     k = track.n if look_ahead is None else look_ahead
     return {

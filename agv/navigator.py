@@ -32,13 +32,13 @@ import enum
 import math
 from dataclasses import dataclass, field
 
-from agv.guidance import GuideTracker
-from agv.manoeuvre import DetourPlan, Step, fit_alignment, plan_detour
-from agv.odometry import Odometry, wrap_angle
-from agv.path import GuidePath
-from agv.position import AbsolutePosition
-from agv.track import Track
-from agv.vehicle import HeadSample, VehicleConfig
+from rtloop.agv.guidance import GuideTracker
+from rtloop.agv.manoeuvre import DetourPlan, Step, fit_alignment, plan_detour
+from rtloop.agv.odometry import Odometry, wrap_angle
+from rtloop.agv.path import GuidePath
+from rtloop.agv.position import AbsolutePosition
+from rtloop.agv.track import Track
+from rtloop.agv.vehicle import HeadSample, VehicleConfig
 
 
 class NavState(enum.Enum):

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from agv.decoder import (DecoderCounters, DecoderState, DecoderStatus, check_direction,
+from rtloop.agv.decoder import (DecoderCounters, DecoderState, DecoderStatus, check_direction,
                          check_level)
-from agv.track import Track
+from rtloop.agv.track import Track
 
 
 class ParallelDecoder:

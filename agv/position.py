@@ -13,9 +13,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from agv.decoder import DecoderState, DecoderStatus, SerialDecoder
-from agv.track import Track
-from agv.vehicle import HeadLayout, HeadSample
+from rtloop.agv.decoder import DecoderState, DecoderStatus, SerialDecoder
+from rtloop.agv.track import Track
+from rtloop.agv.vehicle import HeadLayout, HeadSample
 
 EDGE_MODULO = 256
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from agv.decoder import NO_POSITION, DecoderState
+from rtloop.agv.decoder import NO_POSITION, DecoderState
 
 DIRECTION_VALUES = {"1": 1, "+1": 1, "-1": -1}
 

@@ -23,7 +23,7 @@ from functools import cached_property
 import numpy as np
 import numpy.typing as npt
 
-from agv.lfsr import Bits, Lfsr, windows
+from rtloop.agv.lfsr import Bits, Lfsr, windows
 
 NOT_ON_TRACK = -1
 TABLE_CHUNK = 1 << 16
@@ -219,6 +219,6 @@ class Track:
 
 def load_manifest(path: str) -> Track:
     """Load a Track from a manifest file (see agv.manifest)."""
-    from agv.manifest import load_manifest as _load
+    from rtloop.agv.manifest import load_manifest as _load
 
     return _load(path)

@@ -12,9 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from agv.decoder import SerialDecoder
-from agv.lfsr import Lfsr
-from agv.track import Segment, Track
+from rtloop.agv.decoder import SerialDecoder
+from rtloop.agv.lfsr import Lfsr
+from rtloop.agv.track import Segment, Track
 
 
 def _table_build(n: int) -> dict[str, float]:

@@ -11,14 +11,14 @@ import time
 import timeit
 from typing import Any
 
-from control.casestudy import SCENARIOS, run_scenario
-from control.config import load_config
-from control.dynamics import hold_and_integrate
-from control.factory import make_regulator
-from control.tomei3 import Tomei3
-from control.tracking import AdaptiveTracking, SlotineLi
-from control.trajectory import QuinticTrajectory
-from control.types import JointMeasurement
+from rtloop.control.casestudy import SCENARIOS, run_scenario
+from rtloop.control.config import load_config
+from rtloop.control.dynamics import hold_and_integrate
+from rtloop.control.factory import make_regulator
+from rtloop.control.tomei3 import Tomei3
+from rtloop.control.tracking import AdaptiveTracking, SlotineLi
+from rtloop.control.trajectory import QuinticTrajectory
+from rtloop.control.types import JointMeasurement
 
 
 def _us_per_call(fn: Any, number: int) -> float:

@@ -21,14 +21,14 @@ from typing import Any
 
 import numpy as np
 
-from firmware_sim.app import arm_node
-from firmware_sim.arm_device import ArmSettings
-from firmware_sim.bus import CanPort
-from firmware_sim.node import NodeSettings, NodeThread
-from hal.backend import Backend
-from hal.clock import SteppedClock
-from hal.records import Command
-from hal.url import open_backend
+from rtloop.firmware_sim.app import arm_node
+from rtloop.firmware_sim.arm_device import ArmSettings
+from rtloop.firmware_sim.bus import CanPort
+from rtloop.firmware_sim.node import NodeSettings, NodeThread
+from rtloop.hal.backend import Backend
+from rtloop.hal.clock import SteppedClock
+from rtloop.hal.records import Command
+from rtloop.hal.url import open_backend
 
 EXCHANGES = 3000
 WARMUP = 200
@@ -76,7 +76,7 @@ def _virtual() -> dict[str, Any]:
 
 
 def _slcan() -> dict[str, Any]:
-    proc = subprocess.Popen([sys.executable, "-m", "tools.cli", "firmware", "--slcan-pty",
+    proc = subprocess.Popen([sys.executable, "-m", "rtloop.tools.cli", "firmware", "--slcan-pty",
                              "--lockstep", "--initial-error-mm", "24", "--payload-kg", "0",
                              "--watchdog-ms", "5000"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,

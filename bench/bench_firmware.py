@@ -25,11 +25,11 @@ from typing import Any
 
 import can
 
-from firmware_sim.app import arm_node
-from firmware_sim.bus import CanPort
-from firmware_sim.node import NodeSettings, NodeThread
-from firmware_sim.slcan_pty import SlcanPty
-from hal.wire import JOINT_STATE_IDS, TORQUE_CMD_ID, encode_torque_command
+from rtloop.firmware_sim.app import arm_node
+from rtloop.firmware_sim.bus import CanPort
+from rtloop.firmware_sim.node import NodeSettings, NodeThread
+from rtloop.firmware_sim.slcan_pty import SlcanPty
+from rtloop.hal.wire import JOINT_STATE_IDS, TORQUE_CMD_ID, encode_torque_command
 
 ROOT = Path(__file__).resolve().parent.parent
 CYCLES = 1000
@@ -74,7 +74,7 @@ def paced() -> dict[str, Any]:
 
 
 def lockstep_slcan() -> dict[str, Any]:
-    proc = subprocess.Popen([sys.executable, "-m", "tools.cli", "firmware", "--slcan-pty",
+    proc = subprocess.Popen([sys.executable, "-m", "rtloop.tools.cli", "firmware", "--slcan-pty",
                              "--lockstep", "--duration", "120"], cwd=ROOT, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             env={**os.environ, "PYTHONPATH": str(ROOT)})

@@ -14,11 +14,11 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from control.casestudy import SCENARIOS, run_scenario
-from control.config import load_config
-from control.factory import make_regulator
-from control.fixed import make_fixed_regulator
-from control.types import JointMeasurement
+from rtloop.control.casestudy import SCENARIOS, run_scenario
+from rtloop.control.config import load_config
+from rtloop.control.factory import make_regulator
+from rtloop.control.fixed import make_fixed_regulator
+from rtloop.control.types import JointMeasurement
 
 PASSES = 5
 SAMPLES = 2000

@@ -20,13 +20,13 @@ from typing import Any
 
 import numpy as np
 
-from control.config import load_config
-from control.factory import make_regulator
-from hal.adapter import ArmAdapter
-from hal.clock import PacedClock
-from hal.loop import LoopSettings
-from hal.realtime import RealtimeOptions, RealtimeSession
-from hal.session import RunSpec, run_session
+from rtloop.control.config import load_config
+from rtloop.control.factory import make_regulator
+from rtloop.hal.adapter import ArmAdapter
+from rtloop.hal.clock import PacedClock
+from rtloop.hal.loop import LoopSettings
+from rtloop.hal.realtime import RealtimeOptions, RealtimeSession
+from rtloop.hal.session import RunSpec, run_session
 
 PERIOD_S = 1e-3
 DURATION_S = 10.0

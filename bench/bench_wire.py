@@ -14,7 +14,7 @@ from typing import Any
 
 from cantools.autosar import apply_profile2_crc, check_profile2_crc
 
-from hal.wire import (
+from rtloop.hal.wire import (
     E2EReceiver,
     HeadReading,
     decode_joint_state,
@@ -24,10 +24,10 @@ from hal.wire import (
     encode_reading_heads,
     encode_torque_command,
 )
-from hal.wire.busload import AGV_BUS, ARM_BUS, bus_load
-from hal.wire.codec import CODECS
-from hal.wire.generate import load_dbc
-from hal.wire.layout import FRAMES
+from rtloop.hal.wire.busload import AGV_BUS, ARM_BUS, bus_load
+from rtloop.hal.wire.codec import CODECS
+from rtloop.hal.wire.generate import load_dbc
+from rtloop.hal.wire.layout import FRAMES
 
 NUMBER = 5000
 REPEAT = 5

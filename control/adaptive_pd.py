@@ -5,9 +5,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import NamedTuple
 
-from control.robot import Matrix, Vector
-from control.tomei3 import Tomei3
-from control.types import (NO_LIMIT, JointMeasurement, TorqueCommand, TorqueLimiter,
+from rtloop.control.robot import Matrix, Vector
+from rtloop.control.tomei3 import Tomei3
+from rtloop.control.types import (NO_LIMIT, JointMeasurement, TorqueCommand, TorqueLimiter,
                            check_gains, check_positive)
 
 

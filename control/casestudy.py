@@ -16,11 +16,11 @@ from typing import Any
 
 import numpy as np
 
-from control.config import Config
-from control.factory import make_regulator
-from control.simulate import SimResult, simulate
-from control.tomei3 import end_effector_error_m
-from control.robot import Vector
+from rtloop.control.config import Config
+from rtloop.control.factory import make_regulator
+from rtloop.control.simulate import SimResult, simulate
+from rtloop.control.tomei3 import end_effector_error_m
+from rtloop.control.robot import Vector
 
 ERROR_TIMES_S = (1, 2, 5, 10, 20)
 SETTLING_THRESHOLDS_MM = {"1mm": 1.0, "0.1mm": 0.1, "0.01mm": 0.01}

@@ -15,8 +15,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from control.tomei3 import ArmParameters, Tomei3
-from control.types import TorqueLimiter
+from rtloop.control.tomei3 import ArmParameters, Tomei3
+from rtloop.control.types import TorqueLimiter
 
 DEFAULT_CONFIG = "tomei3.toml"
 
@@ -150,7 +150,7 @@ def _pair(values: tuple[float, ...]) -> tuple[float, float]:
 def load_config(path: str | Path | None = None) -> Config:
     """Read and validate a configuration; ``None`` loads the shipped paper configuration."""
     if path is None:
-        text = resources.files("control.data").joinpath(DEFAULT_CONFIG).read_text()
+        text = resources.files("rtloop.control.data").joinpath(DEFAULT_CONFIG).read_text()
         source = DEFAULT_CONFIG
     else:
         path = Path(path)
@@ -223,7 +223,7 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
     )
     s.finish()
     # Imported here: control.fixed builds on this module.
-    from control.fixed.settings import fixed_config_from_dict
+    from rtloop.control.fixed.settings import fixed_config_from_dict
 
     top.used.add("fixed")
     fixed = fixed_config_from_dict(data.get("fixed"), source)

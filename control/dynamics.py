@@ -8,7 +8,7 @@ controller never runs inside the right-hand side.
 
 from __future__ import annotations
 
-from control.robot import RobotModel, Vector
+from rtloop.control.robot import RobotModel, Vector
 
 
 def rk4_step(model: RobotModel, q: Vector, qd: Vector, u: Vector,

@@ -5,11 +5,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from control.adaptive_pd import AdaptivePD
-from control.config import Config
-from control.pd import PDGravity, PDSetpointGravity
-from control.pid import PID, PIDGravity
-from control.robot import Vector
+from rtloop.control.adaptive_pd import AdaptivePD
+from rtloop.control.config import Config
+from rtloop.control.pd import PDGravity, PDSetpointGravity
+from rtloop.control.pid import PID, PIDGravity
+from rtloop.control.robot import Vector
 
 # name -> (what it is, equation)
 REGULATORS: dict[str, str] = {
@@ -28,7 +28,7 @@ FIXED_SUFFIX = "_fixed"
 
 def regulator_names() -> list[str]:
     """Every name make_regulator accepts: the float laws and their integer versions."""
-    from control.fixed import FIXED_REGULATORS
+    from rtloop.control.fixed import FIXED_REGULATORS
 
     return sorted(REGULATORS) + sorted(n + FIXED_SUFFIX for n in FIXED_REGULATORS)
 
@@ -41,7 +41,7 @@ def make_regulator(name: str, config: Config, true_payload_kg: float | None = No
     fixed-point version of the law (control.fixed), with the same float interface.
     """
     if name.endswith(FIXED_SUFFIX):
-        from control.fixed import FIXED_REGULATORS, make_fixed_regulator
+        from rtloop.control.fixed import FIXED_REGULATORS, make_fixed_regulator
 
         base = name[: -len(FIXED_SUFFIX)]
         if base not in FIXED_REGULATORS:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from control.robot import RobotModel, Vector
-from control.types import (NO_LIMIT, JointMeasurement, TorqueCommand, TorqueLimiter,
+from rtloop.control.robot import RobotModel, Vector
+from rtloop.control.types import (NO_LIMIT, JointMeasurement, TorqueCommand, TorqueLimiter,
                            check_gains)
 
 

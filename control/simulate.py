@@ -14,10 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from control.dynamics import hold_and_integrate
-from control.factory import payload_estimate_kg
-from control.robot import RobotModel, Vector
-from control.types import JointMeasurement
+from rtloop.control.dynamics import hold_and_integrate
+from rtloop.control.factory import payload_estimate_kg
+from rtloop.control.robot import RobotModel, Vector
+from rtloop.control.types import JointMeasurement
 
 
 @dataclass(frozen=True)

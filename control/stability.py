@@ -29,8 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from control.config import Config
-from control.tomei3 import ArmParameters
+from rtloop.control.config import Config
+from rtloop.control.tomei3 import ArmParameters
 
 GRID = 241  # points per axis of the (q2, q3) grid before refinement
 

@@ -18,7 +18,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from control.robot import Matrix, RobotModel, Vector
+from rtloop.control.robot import Matrix, RobotModel, Vector
 
 # Table I, payload 0 kg and 5 kg (a1..a8).
 TABLE_I_A_0KG: Vector = (23.380, 9.2063, 2.4515, 5.4000, 82.399, 2.6274, 2.7000, 25.779)

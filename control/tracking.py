@@ -5,10 +5,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import NamedTuple
 
-from control.robot import Vector
-from control.tomei3 import Tomei3
-from control.trajectory import TrajectoryPoint
-from control.types import (NO_LIMIT, JointMeasurement, TorqueCommand, TorqueLimiter,
+from rtloop.control.robot import Vector
+from rtloop.control.tomei3 import Tomei3
+from rtloop.control.trajectory import TrajectoryPoint
+from rtloop.control.types import (NO_LIMIT, JointMeasurement, TorqueCommand, TorqueLimiter,
                            check_gains, check_positive)
 
 

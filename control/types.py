@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from control.robot import Vector
+from rtloop.control.robot import Vector
 
 
 class JointMeasurement(NamedTuple):

@@ -19,12 +19,12 @@ from __future__ import annotations
 
 import math
 
-from firmware_sim.agv_mission import MissionSpec
-from firmware_sim.agv_plant import AgvPlant
-from firmware_sim.agv_world import Obstacle, World
-from firmware_sim.device import Frame, TxCounters
-from firmware_sim.drive import AGV_PROFILE, DriveDevice, DriveSettings, DriveUnit
-from hal.wire import (
+from rtloop.firmware_sim.agv_mission import MissionSpec
+from rtloop.firmware_sim.agv_plant import AgvPlant
+from rtloop.firmware_sim.agv_world import Obstacle, World
+from rtloop.firmware_sim.device import Frame, TxCounters
+from rtloop.firmware_sim.drive import AGV_PROFILE, DriveDevice, DriveSettings, DriveUnit
+from rtloop.hal.wire import (
     CONTROL_ID,
     HOST_HEARTBEAT_ID,
     RANGE_SENSOR_ID,

@@ -14,15 +14,15 @@ from typing import Any
 
 import numpy as np
 
-from agv.navigator import AgvInput, Navigator, NavState, WheelSpeeds
-from agv.path import GuidePath
-from agv.vehicle import HeadSample
-from firmware_sim.agv_mission import MissionResult, MissionSpec
-from firmware_sim.agv_plant import AgvPlant
-from hal.backend import Backend
-from hal.clock import Clock, PacedClock, SteppedClock
-from hal.loop import ControlLoop, LoopSettings, Outcome, StopFlag
-from hal.records import Command, Measurement
+from rtloop.agv.navigator import AgvInput, Navigator, NavState, WheelSpeeds
+from rtloop.agv.path import GuidePath
+from rtloop.agv.vehicle import HeadSample
+from rtloop.firmware_sim.agv_mission import MissionResult, MissionSpec
+from rtloop.firmware_sim.agv_plant import AgvPlant
+from rtloop.hal.backend import Backend
+from rtloop.hal.clock import Clock, PacedClock, SteppedClock
+from rtloop.hal.loop import ControlLoop, LoopSettings, Outcome, StopFlag
+from rtloop.hal.records import Command, Measurement
 
 
 class AgvAdapter:
@@ -79,8 +79,8 @@ def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None,
     firmware node of a virtual:// bus); without either the true position is NaN and no
     wrong lock can be counted. Raises RuntimeError naming the loop's fault.
     """
-    from agv.manifest import load_manifest
-    from hal.url import open_backend
+    from rtloop.agv.manifest import load_manifest
+    from rtloop.hal.url import open_backend
 
     clock: Clock = PacedClock() if paced else SteppedClock()
     backend = open_backend(url, clock)
@@ -97,7 +97,7 @@ def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None,
         ctrl = NavigatorController(nav, stop)
         wrong = [0]
         if plant is not None:
-            from firmware_sim.agv_mission import wrong_lock
+            from rtloop.firmware_sim.agv_mission import wrong_lock
 
             inner = ctrl.step
             scored_plant = plant

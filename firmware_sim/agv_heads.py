@@ -14,8 +14,8 @@ from __future__ import annotations
 import math
 import random
 
-from agv.vehicle import HeadLayout, HeadSample
-from firmware_sim.agv_world import World
+from rtloop.agv.vehicle import HeadLayout, HeadSample
+from rtloop.firmware_sim.agv_world import World
 
 EDGE_MODULO = 256
 

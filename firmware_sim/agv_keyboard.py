@@ -15,7 +15,7 @@ from typing import TextIO
 
 import serial
 
-from agv.console import Vehicle, handle_line
+from rtloop.agv.console import Vehicle, handle_line
 
 
 class SerialKeyboard:

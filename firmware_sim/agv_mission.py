@@ -14,14 +14,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from agv.decoder import DecoderState
-from agv.navigator import AgvInput, Navigator, NavigatorSettings, NavState
-from agv.path import GuidePath, build_path
-from agv.track import Track
-from agv.vehicle import VehicleConfig
-from firmware_sim.agv_plant import AgvPlant, PlantSample
-from firmware_sim.agv_vehicle import OdometryErrors
-from firmware_sim.agv_world import Obstacle, World
+from rtloop.agv.decoder import DecoderState
+from rtloop.agv.navigator import AgvInput, Navigator, NavigatorSettings, NavState
+from rtloop.agv.path import GuidePath, build_path
+from rtloop.agv.track import Track
+from rtloop.agv.vehicle import VehicleConfig
+from rtloop.firmware_sim.agv_plant import AgvPlant, PlantSample
+from rtloop.firmware_sim.agv_vehicle import OdometryErrors
+from rtloop.firmware_sim.agv_world import Obstacle, World
 
 
 @dataclass(frozen=True)

@@ -11,10 +11,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from agv.vehicle import HeadSample, VehicleConfig
-from firmware_sim.agv_heads import ReadingHeads
-from firmware_sim.agv_vehicle import DiffDriveBase, OdometryErrors, Pose
-from firmware_sim.agv_world import World
+from rtloop.agv.vehicle import HeadSample, VehicleConfig
+from rtloop.firmware_sim.agv_heads import ReadingHeads
+from rtloop.firmware_sim.agv_vehicle import DiffDriveBase, OdometryErrors, Pose
+from rtloop.firmware_sim.agv_world import World
 
 
 @dataclass(frozen=True, slots=True)

@@ -17,7 +17,7 @@ import math
 import random
 from dataclasses import dataclass
 
-from agv.vehicle import VehicleConfig
+from rtloop.agv.vehicle import VehicleConfig
 
 
 @dataclass(frozen=True)

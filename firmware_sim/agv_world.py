@@ -18,9 +18,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from agv.path import GuidePath
-from agv.track import Track
-from agv.vehicle import TapeGeometry
+from rtloop.agv.path import GuidePath
+from rtloop.agv.track import Track
+from rtloop.agv.vehicle import TapeGeometry
 
 
 @dataclass(frozen=True)

@@ -5,14 +5,14 @@ from __future__ import annotations
 from collections.abc import Iterable
 from pathlib import Path
 
-from control.config import Config, load_config
-from firmware_sim.agv_device import AgvDevice
-from firmware_sim.agv_mission import MissionSpec
-from firmware_sim.arm_device import ArmDevice, ArmSettings
-from firmware_sim.device import FramePort
-from firmware_sim.drive import DriveSettings
-from firmware_sim.faults import FaultSpec
-from firmware_sim.node import FirmwareNode, NodeSettings, NodeStats
+from rtloop.control.config import Config, load_config
+from rtloop.firmware_sim.agv_device import AgvDevice
+from rtloop.firmware_sim.agv_mission import MissionSpec
+from rtloop.firmware_sim.arm_device import ArmDevice, ArmSettings
+from rtloop.firmware_sim.device import FramePort
+from rtloop.firmware_sim.drive import DriveSettings
+from rtloop.firmware_sim.faults import FaultSpec
+from rtloop.firmware_sim.node import FirmwareNode, NodeSettings, NodeStats
 
 LOCKSTEP_WATCHDOG_S = 0.25   # lockstep hosts may be slow (emulated VMs): wall-time watchdog
 AGV_PERIOD_S = 0.01          # the AGV's control period (agv_mission.MissionSpec.period_s)
@@ -52,8 +52,8 @@ def agv_spec(track: str | Path, *, obstacles_m: tuple[float, ...] = (), seed: in
 
     Raises ValueError (or OSError) naming a bad manifest, shape or error value.
     """
-    from agv.manifest import load_manifest
-    from firmware_sim.agv_vehicle import OdometryErrors
+    from rtloop.agv.manifest import load_manifest
+    from rtloop.firmware_sim.agv_vehicle import OdometryErrors
 
     e = wheel_error_pct / 100
     errors = OdometryErrors(1 + e, 1 - e, 1 + wheelbase_error_pct / 100, slip_std)

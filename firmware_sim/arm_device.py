@@ -12,13 +12,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from control.casestudy import initial_offset_rad
-from control.config import Config
-from firmware_sim.device import Frame, TxCounters
-from firmware_sim.drive import ArmDrive, DriveDevice, DriveSettings
-from firmware_sim.encoder import JointSensor
-from firmware_sim.plant import ArmPlant
-from hal.wire import (
+from rtloop.control.casestudy import initial_offset_rad
+from rtloop.control.config import Config
+from rtloop.firmware_sim.device import Frame, TxCounters
+from rtloop.firmware_sim.drive import ArmDrive, DriveDevice, DriveSettings
+from rtloop.firmware_sim.encoder import JointSensor
+from rtloop.firmware_sim.plant import ArmPlant
+from rtloop.hal.wire import (
     CONTROL_ID,
     ENCODER_COUNTS_PER_REV,
     HOST_HEARTBEAT_ID,

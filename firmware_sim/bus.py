@@ -15,7 +15,7 @@ from urllib.parse import urlsplit
 
 import can
 
-from firmware_sim.device import Frame
+from rtloop.firmware_sim.device import Frame
 
 GRAMMAR = "socketcan://CHANNEL (e.g. socketcan://vcan0) or virtual://NAME"
 INTERFACES = {"socketcan": "socketcan", "virtual": "virtual"}

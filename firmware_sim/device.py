@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from hal.wire import next_counter
+from rtloop.hal.wire import next_counter
 
 Frame = tuple[int, bytes]
 

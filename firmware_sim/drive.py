@@ -27,8 +27,8 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from firmware_sim.device import Frame, TxCounters
-from hal.wire import (
+from rtloop.firmware_sim.device import Frame, TxCounters
+from rtloop.hal.wire import (
     CONTROL_ID,
     FRESH,
     HOST_HEARTBEAT_ID,

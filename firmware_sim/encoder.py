@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from control.robot import Vector
+from rtloop.control.robot import Vector
 
 
 class JointSensor:

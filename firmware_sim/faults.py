@@ -30,8 +30,8 @@ from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from firmware_sim.device import Frame
-from hal.wire import FaultCode, e2e_crc, frame_spec
+from rtloop.firmware_sim.device import Frame
+from rtloop.hal.wire import FaultCode, e2e_crc, frame_spec
 
 GRAMMAR = ("KIND[:KEY=VALUE,...] with KIND one of drop|corrupt-crc|repeat-counter "
            "(every=N or p=P), delay (ms=M), silent (after=S), drive-fault (after=S[,code=NAME]"

@@ -28,8 +28,8 @@ from types import TracebackType
 
 import numpy as np
 
-from firmware_sim.device import Device, Frame, FramePort
-from firmware_sim.faults import FaultInjector, FaultSpec
+from rtloop.firmware_sim.device import Device, Frame, FramePort
+from rtloop.firmware_sim.faults import FaultInjector, FaultSpec
 
 MAX_DRAIN = 64          # frames taken per paced period, so a flood cannot stall the loop
 TIMING_SAMPLES = 1 << 18

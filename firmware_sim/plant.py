@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import math
 
-from control.dynamics import hold_and_integrate
-from control.robot import RobotModel, Vector
+from rtloop.control.dynamics import hold_and_integrate
+from rtloop.control.robot import RobotModel, Vector
 
 
 class ArmPlant:

@@ -32,7 +32,7 @@ import time
 import tty
 from collections import deque
 
-from firmware_sim.device import Frame
+from rtloop.firmware_sim.device import Frame
 
 OK, ERROR = b"\r", b"\a"
 MAX_BACKLOG = 64 * 1024

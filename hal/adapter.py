@@ -14,10 +14,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from control.casestudy import SETTLING_THRESHOLDS_MM, settling_time_s
-from control.factory import payload_estimate_kg
-from control.types import JointMeasurement, TorqueCommand
-from hal.records import Command, Measurement
+from rtloop.control.casestudy import SETTLING_THRESHOLDS_MM, settling_time_s
+from rtloop.control.factory import payload_estimate_kg
+from rtloop.control.types import JointMeasurement, TorqueCommand
+from rtloop.hal.records import Command, Measurement
 
 
 class Adapter(Protocol):

@@ -29,8 +29,8 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable
 from types import TracebackType
 
-from hal.errors import HalError, HalFaultError, HalStateError
-from hal.records import Command, Measurement, PlantShape
+from rtloop.hal.errors import HalError, HalFaultError, HalStateError
+from rtloop.hal.records import Command, Measurement, PlantShape
 
 
 class State(enum.Enum):

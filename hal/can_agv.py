@@ -26,16 +26,16 @@ import time
 from dataclasses import dataclass, fields
 from typing import Any
 
-from hal.can_agv_receive import AGV_FRAMES, STATE_NAMES, AgvOdometry, agv_measurement
-from hal.can_receive import CycleReceiver
-from hal.can_backend import FIRST_SAMPLE_TIMEOUT_S, CanBackend, _NoSample
-from hal.can_faults import FaultKind, can_error
-from hal.can_settings import GRAMMAR, CanSettings, parse_can_url
-from hal.clock import Clock
-from hal.errors import HalConfigError
-from hal.records import Command, Measurement, PlantShape
-from hal.url import Options, ParsedUrl
-from hal.wire import (
+from rtloop.hal.can_agv_receive import AGV_FRAMES, STATE_NAMES, AgvOdometry, agv_measurement
+from rtloop.hal.can_receive import CycleReceiver
+from rtloop.hal.can_backend import FIRST_SAMPLE_TIMEOUT_S, CanBackend, _NoSample
+from rtloop.hal.can_faults import FaultKind, can_error
+from rtloop.hal.can_settings import GRAMMAR, CanSettings, parse_can_url
+from rtloop.hal.clock import Clock
+from rtloop.hal.errors import HalConfigError
+from rtloop.hal.records import Command, Measurement, PlantShape
+from rtloop.hal.url import Options, ParsedUrl
+from rtloop.hal.wire import (
     AGV_HEARTBEAT_ID,
     WHEEL_CMD_ID,
     ControlTarget,

@@ -27,9 +27,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from hal.can_receive import DeviceFrames
-from hal.records import HeadSample, Measurement
-from hal.wire import (
+from rtloop.hal.can_receive import DeviceFrames
+from rtloop.hal.records import HeadSample, Measurement
+from rtloop.hal.wire import (
     AGV_FAULT_ID,
     AGV_HEARTBEAT_ID,
     CONTROL_ID,

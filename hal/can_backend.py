@@ -54,16 +54,16 @@ from collections.abc import Callable
 from dataclasses import asdict
 from typing import Any
 
-from hal.backend import Backend, State
-from hal.can_faults import CanFaultError, FaultKind, can_error
-from hal.can_link import CanLink
-from hal.can_receive import N_JOINTS, CanCounters, CycleReceiver, arm_frames
-from hal.can_settings import GRAMMAR, CanSettings, parse_can_url
-from hal.clock import Clock
-from hal.errors import HalError
-from hal.records import Command, Measurement, PlantShape
-from hal.url import ParsedUrl
-from hal.wire import (
+from rtloop.hal.backend import Backend, State
+from rtloop.hal.can_faults import CanFaultError, FaultKind, can_error
+from rtloop.hal.can_link import CanLink
+from rtloop.hal.can_receive import N_JOINTS, CanCounters, CycleReceiver, arm_frames
+from rtloop.hal.can_settings import GRAMMAR, CanSettings, parse_can_url
+from rtloop.hal.clock import Clock
+from rtloop.hal.errors import HalError
+from rtloop.hal.records import Command, Measurement, PlantShape
+from rtloop.hal.url import ParsedUrl
+from rtloop.hal.wire import (
     ARM_HEARTBEAT_ID,
     CONTROL_ID,
     HOST_HEARTBEAT_ID,
@@ -94,13 +94,13 @@ class CanBackend(Backend):
     @classmethod
     def parse_url(cls, parsed: ParsedUrl) -> CanSettings:
         if any(key == "plant" for key, _ in parsed.options):  # the AGV base: hal.can_agv
-            from hal.can_agv import parse_agv_url
+            from rtloop.hal.can_agv import parse_agv_url
             return parse_agv_url(parsed)
         return parse_can_url(parsed)
 
     def __new__(cls, settings: CanSettings, clock: Clock, config: Any = None) -> CanBackend:
         if cls is CanBackend and getattr(settings, "plant", None) == "agv":
-            from hal.can_agv import CanAgvBackend
+            from rtloop.hal.can_agv import CanAgvBackend
             cls = CanAgvBackend
         return super().__new__(cls)
 

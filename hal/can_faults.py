@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import enum
 
-from hal.errors import HalConnectionError, HalError, HalFaultError
+from rtloop.hal.errors import HalConnectionError, HalError, HalFaultError
 
 
 class FaultKind(enum.Enum):

@@ -27,8 +27,8 @@ from typing import Any
 import can
 import serial
 
-from hal.can_faults import FaultKind, can_error, describe_error_frame
-from hal.can_settings import CanSettings
+from rtloop.hal.can_faults import FaultKind, can_error, describe_error_frame
+from rtloop.hal.can_settings import CanSettings
 
 #: how long send() may wait for room in a serial adapter's output buffer, s; SocketCAN and
 #: the virtual bus never wait ("Transmit buffer full" at once, reported as TX_BUFFER_FULL)

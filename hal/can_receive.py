@@ -18,9 +18,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from hal.can_faults import FaultKind, can_error
-from hal.errors import HalError
-from hal.wire import (
+from rtloop.hal.can_faults import FaultKind, can_error
+from rtloop.hal.errors import HalError
+from rtloop.hal.wire import (
     ARM_FAULT_ID,
     ARM_HEARTBEAT_ID,
     CONTROL_ID,

@@ -38,8 +38,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from hal.url import Options, ParsedUrl
-from hal.wire import ENCODER_COUNTS_PER_REV
+from rtloop.hal.url import Options, ParsedUrl
+from rtloop.hal.wire import ENCODER_COUNTS_PER_REV
 
 GRAMMAR = ("socketcan://CHANNEL | virtual://NAME | slcan://PORT, then ?OPTION=VALUE&...: "
            "cycle_deadline_ms=MS (0.01..5000), counts_per_rev=N (1..8388608), "

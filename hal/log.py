@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from hal.recorder import Recorder
+from rtloop.hal.recorder import Recorder
 
 Derive = Callable[[dict[str, np.ndarray]], dict[str, np.ndarray]]
 

@@ -33,12 +33,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from hal.adapter import Adapter
-from hal.backend import Backend, State
-from hal.clock import Clock
-from hal.errors import HalError, HalTimeoutError
-from hal.records import Command, Measurement
-from hal.recorder import Field, Recorder
+from rtloop.hal.adapter import Adapter
+from rtloop.hal.backend import Backend, State
+from rtloop.hal.clock import Clock
+from rtloop.hal.errors import HalError, HalTimeoutError
+from rtloop.hal.records import Command, Measurement
+from rtloop.hal.recorder import Field, Recorder
 
 
 class Outcome(enum.Enum):

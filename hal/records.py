@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from hal.errors import HalConfigError
+from rtloop.hal.errors import HalConfigError
 
 N_READING_HEADS = 4
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from hal.session import SessionResult
+from rtloop.hal.session import SessionResult
 
 
 def _fmt(v: Any, unit: str = "") -> str:

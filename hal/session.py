@@ -19,14 +19,14 @@ from typing import Any
 
 import numpy as np
 
-from hal.adapter import Adapter
-from hal.clock import Clock, PacedClock, SteppedClock
-from hal.log import LogWriter, export_csv
-from hal.loop import ControlLoop, LoopResult, LoopSettings, Outcome, StopFlag, log_fields
-from hal.realtime import NONE, RealtimeOptions, RealtimeSession, RtItem
-from hal.recorder import Recorder
-from hal.timing import timing_stats
-from hal.url import open_backend
+from rtloop.hal.adapter import Adapter
+from rtloop.hal.clock import Clock, PacedClock, SteppedClock
+from rtloop.hal.log import LogWriter, export_csv
+from rtloop.hal.loop import ControlLoop, LoopResult, LoopSettings, Outcome, StopFlag, log_fields
+from rtloop.hal.realtime import NONE, RealtimeOptions, RealtimeSession, RtItem
+from rtloop.hal.recorder import Recorder
+from rtloop.hal.timing import timing_stats
+from rtloop.hal.url import open_backend
 
 
 @dataclass(frozen=True)

@@ -32,15 +32,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from control.casestudy import initial_offset_rad
-from control.config import Config, load_config
-from firmware_sim.encoder import JointSensor
-from firmware_sim.plant import ArmPlant
-from hal.backend import Backend
-from hal.clock import Clock
-from hal.errors import HalConnectionError
-from hal.records import Command, Measurement, PlantShape
-from hal.url import Options, ParsedUrl
+from rtloop.control.casestudy import initial_offset_rad
+from rtloop.control.config import Config, load_config
+from rtloop.firmware_sim.encoder import JointSensor
+from rtloop.firmware_sim.plant import ArmPlant
+from rtloop.hal.backend import Backend
+from rtloop.hal.clock import Clock
+from rtloop.hal.errors import HalConnectionError
+from rtloop.hal.records import Command, Measurement, PlantShape
+from rtloop.hal.url import Options, ParsedUrl
 
 GRAMMAR = ("sim://tomei3[?payload_kg=KG][&q_init=RAD,RAD,RAD | &initial_error_mm=MM]"
            "[&step_s=S][&counts_per_rev=N][&noise_rad=STD][&noise_rad_s=STD][&seed=N]"
@@ -74,7 +74,7 @@ class SimBackend(Backend):
     @classmethod
     def parse_url(cls, parsed: ParsedUrl) -> SimSettings:
         if parsed.target == "agv":  # the AGV model lives in hal.sim_agv
-            from hal.sim_agv import parse_agv_url
+            from rtloop.hal.sim_agv import parse_agv_url
 
             return parse_agv_url(parsed)  # type: ignore[return-value]
         o = Options(parsed, cls.GRAMMAR)
@@ -104,7 +104,7 @@ class SimBackend(Backend):
     def __new__(cls, settings: SimSettings, clock: Clock, config: Config | None = None
                 ) -> SimBackend:
         if not isinstance(settings, SimSettings):  # sim://agv: see hal.sim_agv
-            from hal.sim_agv import AgvSimBackend
+            from rtloop.hal.sim_agv import AgvSimBackend
 
             return AgvSimBackend(settings, clock, config)  # type: ignore[return-value]
         return super().__new__(cls)

@@ -17,10 +17,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from hal.backend import Backend
-from hal.clock import Clock
-from hal.records import Command, HeadSample, Measurement, PlantShape
-from hal.url import Options, ParsedUrl
+from rtloop.hal.backend import Backend
+from rtloop.hal.clock import Clock
+from rtloop.hal.records import Command, HeadSample, Measurement, PlantShape
+from rtloop.hal.url import Options, ParsedUrl
 
 GRAMMAR = ("sim://agv?track=MANIFEST[&obstacles=M,M...][&seed=N][&shape=line|bend|stadium]"
            "[&start_m=M][&wheel_error_pct=P][&wheelbase_error_pct=P][&slip_std=S][&substeps=N]")
@@ -67,9 +67,9 @@ class AgvSimBackend(Backend):
 
     def __init__(self, settings: AgvSimSettings, clock: Clock, config: object = None) -> None:
         super().__init__(PlantShape(n_joints=2, n_heads=4, n_wheels=2), "sim://agv")
-        from agv.manifest import load_manifest
-        from firmware_sim.agv_mission import MissionSpec
-        from firmware_sim.agv_vehicle import OdometryErrors
+        from rtloop.agv.manifest import load_manifest
+        from rtloop.firmware_sim.agv_mission import MissionSpec
+        from rtloop.firmware_sim.agv_vehicle import OdometryErrors
 
         self.settings, self.clock = settings, clock
         e = settings.wheel_error_pct / 100
@@ -83,7 +83,7 @@ class AgvSimBackend(Backend):
         self._seq = 0
 
     def _on_configure(self) -> None:
-        from firmware_sim.agv_mission import Mission
+        from rtloop.firmware_sim.agv_mission import Mission
 
         self.mission = Mission(self.spec)  # world and plant; its navigator is unused here
         self.plant = self.mission.plant

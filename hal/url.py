@@ -22,15 +22,15 @@ from dataclasses import dataclass
 from typing import Any
 from urllib.parse import parse_qsl, urlsplit
 
-from hal.backend import Backend
-from hal.clock import Clock, PacedClock
-from hal.errors import HalConfigError
+from rtloop.hal.backend import Backend
+from rtloop.hal.clock import Clock, PacedClock
+from rtloop.hal.errors import HalConfigError
 
 BACKENDS: dict[str, str] = {
-    "sim": "hal.sim:SimBackend",
-    "socketcan": "hal.can_backend:CanBackend",
-    "virtual": "hal.can_backend:CanBackend",
-    "slcan": "hal.can_backend:CanBackend",
+    "sim": "rtloop.hal.sim:SimBackend",
+    "socketcan": "rtloop.hal.can_backend:CanBackend",
+    "virtual": "rtloop.hal.can_backend:CanBackend",
+    "slcan": "rtloop.hal.can_backend:CanBackend",
 }
 
 GENERIC_GRAMMAR = ("SCHEME://TARGET[?KEY=VALUE[&KEY=VALUE...]] with SCHEME one of "

@@ -26,9 +26,9 @@ HELP = "AGV encoded guide-path: design/print a code track, decode head samples"
 # action name -> "module" or "module:attribute"; the target defines HELP,
 # add_arguments(parser) and run(args) -> int. Add a line to add an action.
 ACTIONS: dict[str, str] = {
-    "track": "tools.agv:TRACK",
-    "decode": "tools.agv:DECODE",
-    "drive": "tools.agv_drive",
+    "track": "rtloop.tools.agv:TRACK",
+    "decode": "rtloop.tools.agv:DECODE",
+    "drive": "rtloop.tools.agv_drive",
 }
 
 
@@ -53,10 +53,10 @@ def _track_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _track_run(args: argparse.Namespace) -> int:
-    from agv.artwork import ArtworkStyle, all_tiles
-    from agv.layout import build_track
-    from agv.lfsr import parse_taps
-    from agv.manifest import write_manifest
+    from rtloop.agv.artwork import ArtworkStyle, all_tiles
+    from rtloop.agv.layout import build_track
+    from rtloop.agv.lfsr import parse_taps
+    from rtloop.agv.manifest import write_manifest
 
     lengths = ([args.length_m] if args.length_m is not None
                else [_float("--segments-m", v) for v in args.segments_m.split(",")])
@@ -88,9 +88,9 @@ def _decode_arguments(p: argparse.ArgumentParser) -> None:
 def _decode_run(args: argparse.Namespace) -> int:
     import json
 
-    from agv.decoder import SerialDecoder
-    from agv.manifest import load_manifest
-    from agv.samples import choose_direction, format_rows, parse_samples
+    from rtloop.agv.decoder import SerialDecoder
+    from rtloop.agv.manifest import load_manifest
+    from rtloop.agv.samples import choose_direction, format_rows, parse_samples
 
     track = load_manifest(args.manifest)
     k = args.look_ahead

@@ -47,10 +47,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from agv.manifest import load_manifest
-    from firmware_sim.agv_mission import Mission, MissionSpec
-    from firmware_sim.agv_vehicle import OdometryErrors
-    from tools.agv_figure import trajectory_figure
+    from rtloop.agv.manifest import load_manifest
+    from rtloop.firmware_sim.agv_mission import Mission, MissionSpec
+    from rtloop.firmware_sim.agv_vehicle import OdometryErrors
+    from rtloop.tools.agv_figure import trajectory_figure
 
     track = load_manifest(args.track)
     e = args.wheel_error_pct / 100
@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
                        start_s_m=args.start_m, errors=errors, seed=args.seed,
                        max_time_s=args.max_time_s)
     if args.hal is not None:
-        from firmware_sim.agv_hal_mission import run_through_hal
+        from rtloop.firmware_sim.agv_hal_mission import run_through_hal
 
         mission_result, guide = run_through_hal(args.hal, spec, args.destination_m,
                                                 paced=args.paced)
@@ -98,8 +98,8 @@ def run(args: argparse.Namespace) -> int:
 def _keyboard(where: str | None, mission: object):  # type: ignore[no-untyped-def]
     if where is None:
         return None
-    from firmware_sim.agv_keyboard import SerialKeyboard, StreamKeyboard
-    from firmware_sim.agv_mission import Mission
+    from rtloop.firmware_sim.agv_keyboard import SerialKeyboard, StreamKeyboard
+    from rtloop.firmware_sim.agv_mission import Mission
 
     assert isinstance(mission, Mission)
     kb = (StreamKeyboard(sys.stdin, sys.stdout, mission.nav) if where == "stdin"

@@ -11,8 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-from agv.path import GuidePath  # noqa: E402
-from firmware_sim.agv_mission import MissionResult  # noqa: E402
+from rtloop.agv.path import GuidePath  # noqa: E402
+from rtloop.firmware_sim.agv_mission import MissionResult  # noqa: E402
 
 
 def trajectory_figure(path_file: Path, guide: GuidePath, result: MissionResult) -> None:

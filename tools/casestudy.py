@@ -18,11 +18,11 @@ import json
 from pathlib import Path
 from typing import Any
 
-from control.casestudy import (DEFAULT_CONTROLLERS, SCENARIOS, config_summary, metrics,
+from rtloop.control.casestudy import (DEFAULT_CONTROLLERS, SCENARIOS, config_summary, metrics,
                                run_scenario)
-from control.config import load_config
-from control.factory import REGULATORS
-from tools.progress import Progress
+from rtloop.control.config import load_config
+from rtloop.control.factory import REGULATORS
+from rtloop.tools.progress import Progress
 
 HELP = "reproduce the paper's case study (Section VI, Figs. 1-4) with figures and metrics"
 
@@ -42,7 +42,7 @@ def _controllers(spec: str, arithmetic: str) -> list[str]:
     names = [s.strip() for s in spec.split(",") if s.strip()]
     valid = sorted(REGULATORS)
     if arithmetic == "fixed":
-        from control.fixed import FIXED_REGULATORS
+        from rtloop.control.fixed import FIXED_REGULATORS
         valid = sorted(FIXED_REGULATORS)
     bad = [n for n in names if n not in valid]
     if not names or bad:
@@ -58,10 +58,10 @@ def run(args: argparse.Namespace) -> int:
     names = _controllers(args.controllers, args.arithmetic)
     factories: dict[str, Any] = {"float": None}
     if args.arithmetic == "fixed":
-        from control.fixed import make_fixed_regulator
+        from rtloop.control.fixed import make_fixed_regulator
         factories["fixed"] = make_fixed_regulator
     args.out.mkdir(parents=True, exist_ok=True)
-    from tools import figures
+    from rtloop.tools import figures
 
     curves: dict[str, dict[str, Any]] = {a: {} for a in factories}
     report: dict[str, Any] = {"config": config_summary(config, args.duration, args.arithmetic),

@@ -15,13 +15,13 @@ from collections.abc import Sequence
 
 # name -> module; add a line here to add a subcommand.
 SUBCOMMANDS: dict[str, str] = {
-    "agv": "tools.agv",
-    "casestudy": "tools.casestudy",
-    "firmware": "tools.firmware",
-    "fixedpoint": "tools.fixedpoint",
-    "gains": "tools.gains",
-    "plot": "tools.plot",
-    "run": "tools.run",
+    "agv": "rtloop.tools.agv",
+    "casestudy": "rtloop.tools.casestudy",
+    "firmware": "rtloop.tools.firmware",
+    "fixedpoint": "rtloop.tools.fixedpoint",
+    "gains": "rtloop.tools.gains",
+    "plot": "rtloop.tools.plot",
+    "run": "rtloop.tools.run",
 }
 
 EXIT_OK = 0

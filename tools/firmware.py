@@ -30,9 +30,9 @@ import threading
 from collections.abc import Callable
 from types import FrameType
 
-from control.casestudy import SCENARIOS
-from control.config import load_config
-from firmware_sim.app import (
+from rtloop.control.casestudy import SCENARIOS
+from rtloop.control.config import load_config
+from rtloop.firmware_sim.app import (
     AGV_PERIOD_S,
     AGV_WATCHDOG_PERIODS,
     LOCKSTEP_WATCHDOG_S,
@@ -41,12 +41,12 @@ from firmware_sim.app import (
     arm_node,
     format_report,
 )
-from firmware_sim.arm_device import PLANTS, ArmSettings
-from firmware_sim.device import FramePort
-from firmware_sim.drive import DriveSettings
-from firmware_sim.faults import GRAMMAR, FaultSpec, parse_fault
-from firmware_sim.node import FirmwareNode, NodeSettings
-from hal.wire import ENCODER_COUNTS_PER_REV
+from rtloop.firmware_sim.arm_device import PLANTS, ArmSettings
+from rtloop.firmware_sim.device import FramePort
+from rtloop.firmware_sim.drive import DriveSettings
+from rtloop.firmware_sim.faults import GRAMMAR, FaultSpec, parse_fault
+from rtloop.firmware_sim.node import FirmwareNode, NodeSettings
+from rtloop.hal.wire import ENCODER_COUNTS_PER_REV
 
 HELP = "play the arm drive or the AGV base + plant as a CAN node (socketcan:// or SLCAN pty)"
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -190,11 +190,11 @@ def _arm(args: argparse.Namespace) -> tuple[Callable[[FramePort], FirmwareNode],
 
 def _open_port(args: argparse.Namespace) -> FramePort:
     if args.slcan_pty:
-        from firmware_sim.slcan_pty import SlcanPty
+        from rtloop.firmware_sim.slcan_pty import SlcanPty
         pty = SlcanPty()
         print(f"slcan pty: {pty.path}", flush=True)
         return pty
-    from firmware_sim.bus import CanPort, parse_bus_url
+    from rtloop.firmware_sim.bus import CanPort, parse_bus_url
     url = parse_bus_url(args.bus)
     if url.interface == "virtual":
         raise ValueError(f"--bus {args.bus}: virtual:// is python-can's in-process bus, no "

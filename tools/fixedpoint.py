@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import argparse
 
-from control.config import load_config
-from control.fixed.adapter import resolve_fixed_config
-from control.fixed.derive import derive
-from control.fixed.export import render_c, render_json, render_text
+from rtloop.control.config import load_config
+from rtloop.control.fixed.adapter import resolve_fixed_config
+from rtloop.control.fixed.derive import derive
+from rtloop.control.fixed.export import render_c, render_json, render_text
 
 HELP = "print the fixed-point formats and derived integer constants (for porting to C)"
 

@@ -16,8 +16,8 @@ from __future__ import annotations
 import argparse
 import json
 
-from control.config import load_config
-from control.stability import check_conditions
+from rtloop.control.config import load_config
+from rtloop.control.stability import check_conditions
 
 HELP = "check Theorems 2-5 (eqs. 7, 21, 30) for the configured robot and gains"
 

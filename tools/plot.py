@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hal.log import load_log
+from rtloop.hal.log import load_log
 
 HELP = "plot a run log (.npz): error, torque, payload estimate, lateness histogram"
 

@@ -24,15 +24,15 @@ import sys
 import traceback
 from pathlib import Path
 
-from control.config import load_config
-from control.factory import REGULATORS, make_regulator
-from hal.adapter import ArmAdapter
-from hal.loop import LoopSettings, Outcome
-from hal.realtime import RealtimeOptions, RtItem
-from hal.report import format_summary
-from hal.session import RunSpec, run_session
-from hal.url import parse_url
-from tools.progress import Progress
+from rtloop.control.config import load_config
+from rtloop.control.factory import REGULATORS, make_regulator
+from rtloop.hal.adapter import ArmAdapter
+from rtloop.hal.loop import LoopSettings, Outcome
+from rtloop.hal.realtime import RealtimeOptions, RtItem
+from rtloop.hal.report import format_summary
+from rtloop.hal.session import RunSpec, run_session
+from rtloop.hal.url import parse_url
+from rtloop.tools.progress import Progress
 
 HELP = "run a controller against a HAL backend (sim://, socketcan://, ...) in the loop"
 
@@ -134,5 +134,5 @@ def run(args: argparse.Namespace) -> int:
 
 
 if __name__ == "__main__":
-    from tools.cli import main
+    from rtloop.tools.cli import main
     sys.exit(main(["run", *sys.argv[1:]]))

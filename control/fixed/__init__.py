@@ -6,9 +6,9 @@ measurement at the wire, runs the integer law and converts the torque back to N 
 docs/fixed-point.md for the formats, the rounding rule and the error bounds.
 """
 
-from control.fixed.adapter import FIXED_REGULATORS, FixedRegulator, make_fixed_regulator
-from control.fixed.derive import Derivation, derive
-from control.fixed.settings import FixedConfig, FixedConfigError, fixed_config_from_dict
+from rtloop.control.fixed.adapter import FIXED_REGULATORS, FixedRegulator, make_fixed_regulator
+from rtloop.control.fixed.derive import Derivation, derive
+from rtloop.control.fixed.settings import FixedConfig, FixedConfigError, fixed_config_from_dict
 
 __all__ = ["FIXED_REGULATORS", "Derivation", "FixedConfig", "FixedConfigError",
            "FixedRegulator", "derive", "fixed_config_from_dict", "make_fixed_regulator"]

@@ -18,12 +18,12 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from control.config import Config
-from control.fixed.controllers import FixedAPD, FixedPD, FixedPID
-from control.fixed.derive import Derivation, derive, make_constant
-from control.fixed.qformat import INT32_MAX, INT32_MIN
-from control.fixed.settings import FixedConfig, fixed_config_from_dict
-from control.types import JointMeasurement, TorqueCommand
+from rtloop.control.config import Config
+from rtloop.control.fixed.controllers import FixedAPD, FixedPD, FixedPID
+from rtloop.control.fixed.derive import Derivation, derive, make_constant
+from rtloop.control.fixed.qformat import INT32_MAX, INT32_MIN
+from rtloop.control.fixed.settings import FixedConfig, fixed_config_from_dict
+from rtloop.control.types import JointMeasurement, TorqueCommand
 
 FIXED_REGULATORS: dict[str, str] = {
     "pd": "integer PD with nominal gravity, eq. (14)",

@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from control.fixed.derive import Constant, Derivation
+from rtloop.control.fixed.derive import Constant, Derivation
 
 SLACK = 1e-12
 

@@ -30,9 +30,9 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from control.fixed.derive import Constant, Derivation
-from control.fixed.qformat import INT32_MAX, INT32_MIN, INT64_MAX, Saturations, sat32
-from control.fixed.settings import FixedConfigError
+from rtloop.control.fixed.derive import Constant, Derivation
+from rtloop.control.fixed.qformat import INT32_MAX, INT32_MIN, INT64_MAX, Saturations, sat32
+from rtloop.control.fixed.settings import FixedConfigError
 
 _INT32_ABS = 1 << 31
 _MIN32, _MAX32 = INT32_MIN, INT32_MAX  # the common in-range test is inlined; sat32 counts

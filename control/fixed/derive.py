@@ -26,10 +26,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from control.config import Config
-from control.fixed.qformat import INT32_MAX, QFormat, frac_bits_for
-from control.fixed.settings import FixedConfig, FixedConfigError, validate_fixed_config
-from control.fixed.trig import CosTable, PhaseConverter
+from rtloop.control.config import Config
+from rtloop.control.fixed.qformat import INT32_MAX, QFormat, frac_bits_for
+from rtloop.control.fixed.settings import FixedConfig, FixedConfigError, validate_fixed_config
+from rtloop.control.fixed.trig import CosTable, PhaseConverter
 
 QT_RAD = QFormat(32, 27)     # position error, rad: |q~| < 16 rad
 SUMSQ = QFormat(64, 30)      # 1 + 2 q~^T q~, rad^2

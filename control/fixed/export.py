@@ -13,9 +13,9 @@ import math
 import re
 from typing import Any
 
-from control.fixed.bounds import cos_error, worst_case
-from control.fixed.controllers import FixedAPD, FixedPID, Term
-from control.fixed.derive import Derivation
+from rtloop.control.fixed.bounds import cos_error, worst_case
+from rtloop.control.fixed.controllers import FixedAPD, FixedPID, Term
+from rtloop.control.fixed.derive import Derivation
 
 
 def _terms(d: Derivation) -> dict[str, Term]:

@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from control.fixed.qformat import INT32_MAX, Saturations, mul_shift
+from rtloop.control.fixed.qformat import INT32_MAX, Saturations, mul_shift
 
 BAM_BITS = 32
 

@@ -10,8 +10,8 @@ junction decodes to a position on another segment (checked by build_track).
 
 from pathlib import Path
 
-from agv.layout import build_track
-from agv.manifest import write_manifest
+from rtloop.agv.layout import build_track
+from rtloop.agv.manifest import write_manifest
 
 HERE = Path(__file__).resolve().parent
 

@@ -1,13 +1,13 @@
 """Wire protocol of rtloop: DBC-defined classic CAN frames, struct codecs, E2E, bus budget.
 
 The DBC (``rtloop.dbc``, package data) is the single source of truth; ``_dbc_table`` is
-generated from it by ``python -m hal.wire.generate``. Bytes exist only in this package: the
+generated from it by ``python -m rtloop.hal.wire.generate``. Bytes exist only in this package: the
 API takes and returns SI floats. Importing it loads neither cantools nor python-can.
-The bus budget lives in ``hal.wire.busload`` (``python -m hal.wire.busload`` prints it).
+The bus budget lives in ``hal.wire.busload`` (``python -m rtloop.hal.wire.busload`` prints it).
 """
 
-from hal.wire._dbc_table import ControlRequest, ControlTarget, FaultCode, NodeState
-from hal.wire.agv import (
+from rtloop.hal.wire._dbc_table import ControlRequest, ControlTarget, FaultCode, NodeState
+from rtloop.hal.wire.agv import (
     HeadReading,
     RangeReading,
     ReadingHeads,
@@ -25,7 +25,7 @@ from hal.wire.agv import (
     tick_delta,
     wrap_ticks,
 )
-from hal.wire.arm import (
+from rtloop.hal.wire.arm import (
     ENCODER_COUNTS_PER_REV,
     TORQUE_MAX_NM,
     TORQUE_MIN_NM,
@@ -38,9 +38,9 @@ from hal.wire.arm import (
     joint_of_frame_id,
     saturate_torques_nm,
 )
-from hal.wire.codec import CODECS, FrameCodec
-from hal.wire.e2e import FRESH, E2ECounts, E2EReceiver, E2EStatus, crc_ok, e2e_crc, next_counter
-from hal.wire.layout import (
+from rtloop.hal.wire.codec import CODECS, FrameCodec
+from rtloop.hal.wire.e2e import FRESH, E2ECounts, E2EReceiver, E2EStatus, crc_ok, e2e_crc, next_counter
+from rtloop.hal.wire.layout import (
     AGV_FAULT_ID,
     AGV_HEARTBEAT_ID,
     ARM_FAULT_ID,
@@ -59,7 +59,7 @@ from hal.wire.layout import (
     SignalSpec,
     frame_spec,
 )
-from hal.wire.system import (
+from rtloop.hal.wire.system import (
     ControlCommand,
     FaultReport,
     Heartbeat,

@@ -22,8 +22,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from hal.wire.codec import CODECS, raw_counter
-from hal.wire.layout import FRAMES, require_signals
+from rtloop.hal.wire.codec import CODECS, raw_counter
+from rtloop.hal.wire.layout import FRAMES, require_signals
 
 N_HEADS = 4
 EDGE_MODULO = 256

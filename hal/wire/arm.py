@@ -11,8 +11,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from hal.wire.codec import CODECS, raw_counter
-from hal.wire.layout import FRAMES, JOINT_STATE_IDS, require_signals
+from rtloop.hal.wire.codec import CODECS, raw_counter
+from rtloop.hal.wire.layout import FRAMES, JOINT_STATE_IDS, require_signals
 
 ENCODER_COUNTS_PER_REV = 1 << 20
 N_JOINTS = 3

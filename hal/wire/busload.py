@@ -1,6 +1,6 @@
 """Worst-case CAN bus load of a configured frame schedule, from the DBC.
 
-Run ``python -m hal.wire.busload`` to print both configured buses.
+Run ``python -m rtloop.hal.wire.busload`` to print both configured buses.
 
 Frame time: a classic CAN 2.0A data frame with s data bytes has 34 + 8s bits exposed to
 bit stuffing (SOF, 11-bit ID, RTR, IDE, r0, DLC, data, 15-bit CRC), at worst one stuff bit
@@ -22,7 +22,7 @@ import math
 import sys
 from dataclasses import dataclass
 
-from hal.wire.layout import BITRATE_BPS, FRAMES
+from rtloop.hal.wire.layout import BITRATE_BPS, FRAMES
 
 
 def frame_bits(length: int) -> int:

@@ -16,8 +16,8 @@ from collections.abc import Callable, Mapping, Sequence
 from types import MappingProxyType
 from typing import Any
 
-from hal.wire.e2e import e2e_crc
-from hal.wire.layout import FRAMES, FrameSpec, SignalSpec
+from rtloop.hal.wire.e2e import e2e_crc
+from rtloop.hal.wire.layout import FRAMES, FrameSpec, SignalSpec
 
 Physical = int | float
 

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 
-from hal.wire.layout import FrameSpec, frame_spec
+from rtloop.hal.wire.layout import FrameSpec, frame_spec
 
 CRC8H2F_POLY = 0x2F
 COUNTER_MODULO = 16

@@ -10,7 +10,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
 
-from hal.wire import _dbc_table
+from rtloop.hal.wire import _dbc_table
 
 
 @dataclass(frozen=True, slots=True)

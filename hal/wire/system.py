@@ -8,9 +8,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from hal.wire._dbc_table import ControlRequest, ControlTarget, FaultCode, NodeState
-from hal.wire.codec import CODECS, raw_counter
-from hal.wire.layout import FRAMES, FrameSpec, require_signals
+from rtloop.hal.wire._dbc_table import ControlRequest, ControlTarget, FaultCode, NodeState
+from rtloop.hal.wire.codec import CODECS, raw_counter
+from rtloop.hal.wire.layout import FRAMES, FrameSpec, require_signals
 
 HEARTBEAT_FRAMES = {"HOST": "HOST_HEARTBEAT", "ARM_DRIVE": "ARM_HEARTBEAT",
                     "AGV_DRIVE": "AGV_HEARTBEAT"}

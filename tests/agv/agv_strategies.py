@@ -12,10 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 from hypothesis import strategies as st
 
-from agv.design import candidate_polynomials
-from agv.layout import build_track
-from agv.lfsr import Lfsr, taps_from_poly
-from agv.track import Track
+from rtloop.agv.design import candidate_polynomials
+from rtloop.agv.layout import build_track
+from rtloop.agv.lfsr import Lfsr, taps_from_poly
+from rtloop.agv.track import Track
 
 small_degrees = st.integers(min_value=4, max_value=9)
 
@@ -109,7 +109,7 @@ def walks(draw: st.DrawFn, track: Track, min_len: int = 0) -> Walk:
 
 
 def _segment_as_track(track: Track, seg: int) -> Track:
-    from agv.track import Segment
+    from rtloop.agv.track import Segment
 
     s = track.segments[seg]
     return Track(track.lfsr, track.q_m, (Segment(s.name, s.seq_start, s.cells, 0),))

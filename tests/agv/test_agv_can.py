@@ -15,24 +15,24 @@ from pathlib import Path
 
 import pytest
 
-from agv.layout import build_track
-from agv.manifest import write_manifest
-from agv.track import Track
-from firmware_sim.agv_device import AgvDevice
-from firmware_sim.agv_hal_mission import run_through_hal
-from firmware_sim.agv_mission import MissionResult, MissionSpec
-from firmware_sim.app import agv_node, agv_spec
-from firmware_sim.bus import CanPort
-from firmware_sim.drive import DriveSettings
-from firmware_sim.node import NodeSettings, NodeThread
-from hal.can_agv import AgvCanSettings, CanAgvBackend
-from hal.clock import PacedClock
-from hal.errors import HalConfigError, HalError
-from hal.records import Command
-from hal.url import open_backend, parse_url
-from hal.wire import FaultCode, NodeState
+from rtloop.agv.layout import build_track
+from rtloop.agv.manifest import write_manifest
+from rtloop.agv.track import Track
+from rtloop.firmware_sim.agv_device import AgvDevice
+from rtloop.firmware_sim.agv_hal_mission import run_through_hal
+from rtloop.firmware_sim.agv_mission import MissionResult, MissionSpec
+from rtloop.firmware_sim.app import agv_node, agv_spec
+from rtloop.firmware_sim.bus import CanPort
+from rtloop.firmware_sim.drive import DriveSettings
+from rtloop.firmware_sim.node import NodeSettings, NodeThread
+from rtloop.hal.can_agv import AgvCanSettings, CanAgvBackend
+from rtloop.hal.clock import PacedClock
+from rtloop.hal.errors import HalConfigError, HalError
+from rtloop.hal.records import Command
+from rtloop.hal.url import open_backend, parse_url
+from rtloop.hal.wire import FaultCode, NodeState
 from tests.hal.can_fixtures import firmware_slcan
-from tools.cli import main
+from rtloop.tools.cli import main
 
 D_M = 4.25
 _names = count()
@@ -159,7 +159,7 @@ def test_agv_url_errors_name_the_option(url: str, match: str) -> None:
 
 
 def test_agv_url_defaults_are_the_vehicles() -> None:
-    from agv.vehicle import VehicleConfig
+    from rtloop.agv.vehicle import VehicleConfig
 
     _, settings = parse_url("slcan:///dev/pts/9?plant=agv&max_delta_counter=2")
     v = VehicleConfig()

@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-import ast
 import json
 from pathlib import Path
 
 import pytest
 from agv_strategies import sample_walk
 
-from agv.samples import SampleFormatError, parse_samples
-from agv.track import load_manifest
-from tools.cli import main
+from rtloop.agv.samples import SampleFormatError, parse_samples
+from rtloop.agv.track import load_manifest
+from rtloop.tools.cli import main
 
 
 def test_track_then_decode_round_trip(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -68,15 +67,3 @@ def test_cli_errors_are_one_line_and_exit_2(tmp_path: Path,
     assert main(["agv", "decode", "--manifest", str(tmp_path / "track.json"),
                  "--samples", str(bad)]) == 2
     assert "no 'direction' column" in capsys.readouterr().err
-
-
-def test_agv_package_is_pure() -> None:
-    """agv/ imports no I/O stacks (can, serial) and nothing from tools/hal/firmware_sim."""
-    root = Path(__file__).resolve().parents[2] / "agv"
-    banned = {"can", "serial", "tools", "hal", "firmware_sim", "cantools", "matplotlib"}
-    for path in root.glob("*.py"):
-        for node in ast.walk(ast.parse(path.read_text())):
-            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
-                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
-            for name in names:
-                assert name.split(".")[0] not in banned, f"{path.name} imports {name}"

@@ -6,10 +6,10 @@ import os
 import pty
 import time
 
-from agv.console import handle_line
-from agv.layout import build_track
-from firmware_sim.agv_keyboard import SerialKeyboard
-from firmware_sim.agv_mission import Mission, MissionSpec
+from rtloop.agv.console import handle_line
+from rtloop.agv.layout import build_track
+from rtloop.firmware_sim.agv_keyboard import SerialKeyboard
+from rtloop.firmware_sim.agv_mission import Mission, MissionSpec
 
 
 def mission() -> Mission:

@@ -8,11 +8,11 @@ from agv_strategies import Walk, sample_walk, tracks, walk_from_moves, walks
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agv.decoder import NO_POSITION, DecoderState, DecoderStatus, SerialDecoder
-from agv.layout import build_track
-from agv.lfsr import taps_from_poly
-from agv.parallel import ParallelDecoder
-from agv.track import Track
+from rtloop.agv.decoder import NO_POSITION, DecoderState, DecoderStatus, SerialDecoder
+from rtloop.agv.layout import build_track
+from rtloop.agv.lfsr import taps_from_poly
+from rtloop.agv.parallel import ParallelDecoder
+from rtloop.agv.track import Track
 
 LOCKED, TENTATIVE = DecoderState.LOCKED, DecoderState.TENTATIVE
 

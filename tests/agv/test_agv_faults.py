@@ -12,9 +12,9 @@ from agv_strategies import Walk, segment_moves, tracks, walk_from_moves, walks
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from agv.decoder import DecoderState, SerialDecoder
-from agv.layout import build_track
-from agv.track import Track
+from rtloop.agv.decoder import DecoderState, SerialDecoder
+from rtloop.agv.layout import build_track
+from rtloop.agv.track import Track
 
 LOCKED = DecoderState.LOCKED
 FAULTS = ("flip", "drop", "extra")

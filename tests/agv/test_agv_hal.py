@@ -6,12 +6,12 @@ from pathlib import Path
 
 import pytest
 
-from agv.layout import build_track
-from agv.manifest import write_manifest
-from firmware_sim.agv_hal_mission import run_through_hal
-from firmware_sim.agv_mission import MissionSpec
-from hal.errors import HalConfigError
-from hal.url import parse_url
+from rtloop.agv.layout import build_track
+from rtloop.agv.manifest import write_manifest
+from rtloop.firmware_sim.agv_hal_mission import run_through_hal
+from rtloop.firmware_sim.agv_mission import MissionSpec
+from rtloop.hal.errors import HalConfigError
+from rtloop.hal.url import parse_url
 
 
 def test_mission_through_sim_agv_stops_at_destination(tmp_path: Path) -> None:

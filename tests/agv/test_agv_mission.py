@@ -10,14 +10,14 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from agv.layout import build_track
-from agv.navigator import NavState
-from agv.odometry import Odometry
-from agv.track import Track
-from agv.vehicle import VehicleConfig
-from firmware_sim.agv_mission import Mission, MissionSpec
-from firmware_sim.agv_plant import PlantSample
-from firmware_sim.agv_vehicle import DiffDriveBase, OdometryErrors, Pose
+from rtloop.agv.layout import build_track
+from rtloop.agv.navigator import NavState
+from rtloop.agv.odometry import Odometry
+from rtloop.agv.track import Track
+from rtloop.agv.vehicle import VehicleConfig
+from rtloop.firmware_sim.agv_mission import Mission, MissionSpec
+from rtloop.firmware_sim.agv_plant import PlantSample
+from rtloop.firmware_sim.agv_vehicle import DiffDriveBase, OdometryErrors, Pose
 
 Q_M = 0.01
 DETOUR = ["ACQUIRE", "FOLLOW", "AVOID", "SEEK", "ALIGN", "TURN", "ACQUIRE", "FOLLOW", "STOP"]

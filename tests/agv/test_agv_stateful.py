@@ -12,8 +12,8 @@ from hypothesis import settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, precondition, rule
 
-from agv.decoder import DecoderState, SerialDecoder
-from agv.layout import build_track
+from rtloop.agv.decoder import DecoderState, SerialDecoder
+from rtloop.agv.layout import build_track
 
 TRACKS = [build_track([0.6], 0.01, poly="best"), build_track([0.8], 0.01, closed=True),
           build_track([0.3, 0.25], 0.01, junctions=[(0, 1)])]

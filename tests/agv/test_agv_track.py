@@ -13,11 +13,11 @@ from agv_strategies import tracks
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agv.artwork import ArtworkStyle, all_tiles
-from agv.layout import build_track, cells_for_length
-from agv.lfsr import Lfsr, windows
-from agv.manifest import from_manifest, to_manifest, write_manifest
-from agv.track import NOT_ON_TRACK, Segment, Track, load_manifest
+from rtloop.agv.artwork import ArtworkStyle, all_tiles
+from rtloop.agv.layout import build_track, cells_for_length
+from rtloop.agv.lfsr import Lfsr, windows
+from rtloop.agv.manifest import from_manifest, to_manifest, write_manifest
+from rtloop.agv.track import NOT_ON_TRACK, Segment, Track, load_manifest
 
 
 @pytest.mark.parametrize("n", range(2, 13))

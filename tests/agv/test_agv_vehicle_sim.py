@@ -8,12 +8,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agv.layout import build_track
-from agv.path import build_path
-from agv.vehicle import HeadLayout, VehicleConfig
-from firmware_sim.agv_heads import ReadingHeads
-from firmware_sim.agv_vehicle import DiffDriveBase, OdometryErrors, Pose
-from firmware_sim.agv_world import World, disc_fraction_below
+from rtloop.agv.layout import build_track
+from rtloop.agv.path import build_path
+from rtloop.agv.vehicle import HeadLayout, VehicleConfig
+from rtloop.firmware_sim.agv_heads import ReadingHeads
+from rtloop.firmware_sim.agv_vehicle import DiffDriveBase, OdometryErrors, Pose
+from rtloop.firmware_sim.agv_world import World, disc_fraction_below
 
 TRACK = build_track([4.0], 0.01)
 
@@ -77,7 +77,7 @@ def test_bad_configuration_is_rejected() -> None:
     with pytest.raises(ValueError, match="wheelbase_factor"):
         OdometryErrors(wheelbase_factor=1.5)
     with pytest.raises(ValueError, match="roles"):
-        from agv.vehicle import HeadSpec
+        from rtloop.agv.vehicle import HeadSpec
         HeadLayout(heads=tuple(HeadSpec(str(i), 0, 0.01 * i, "code") for i in range(4)))
     with pytest.raises(ValueError, match="path length"):
         World(build_path("line", 3.0, False), TRACK, VehicleConfig().tape)

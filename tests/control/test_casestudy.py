@@ -6,9 +6,9 @@ import json
 
 import numpy as np
 
-from control.casestudy import initial_offset_rad, settling_time_s
-from control.tomei3 import end_effector_error_m
-from tools.cli import main
+from rtloop.control.casestudy import initial_offset_rad, settling_time_s
+from rtloop.control.tomei3 import end_effector_error_m
+from rtloop.tools.cli import main
 
 Q0 = (0.0, np.pi / 4, -np.pi / 2)
 

@@ -8,14 +8,14 @@ from importlib import resources
 
 import pytest
 
-from control.config import ConfigError, load_config, parse_config
-from control.pd import PDGravity
-from control.tomei3 import Tomei3
-from control.types import TorqueLimiter
+from rtloop.control.config import ConfigError, load_config, parse_config
+from rtloop.control.pd import PDGravity
+from rtloop.control.tomei3 import Tomei3
+from rtloop.control.types import TorqueLimiter
 
 
 def _default() -> dict:
-    return tomllib.loads(resources.files("control.data").joinpath("tomei3.toml").read_text())
+    return tomllib.loads(resources.files("rtloop.control.data").joinpath("tomei3.toml").read_text())
 
 
 def test_shipped_file_is_the_paper():

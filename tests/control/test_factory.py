@@ -7,9 +7,9 @@ from importlib import resources
 
 import pytest
 
-from control.casestudy import SCENARIOS, run_scenario
-from control.config import ConfigError, load_config, parse_config
-from control.factory import make_regulator, regulator_names
+from rtloop.control.casestudy import SCENARIOS, run_scenario
+from rtloop.control.config import ConfigError, load_config, parse_config
+from rtloop.control.factory import make_regulator, regulator_names
 
 CONFIG = load_config()
 
@@ -34,7 +34,7 @@ def test_fixed_adaptive_pd_by_name_tracks_the_float_law():
 
 
 def test_fixed_table_is_validated_with_the_rest_of_the_file():
-    data = tomllib.loads(resources.files("control.data").joinpath("tomei3.toml").read_text())
+    data = tomllib.loads(resources.files("rtloop.control.data").joinpath("tomei3.toml").read_text())
     assert parse_config(data).fixed.counts_per_rev == 2 ** 20
     data["fixed"]["counts_per_rev"] = 3
     with pytest.raises(ConfigError, match="counts_per_rev"):

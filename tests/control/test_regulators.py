@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from control.adaptive_pd import AdaptivePD, APDState
-from control.casestudy import SCENARIOS, initial_offset_rad, run_scenario
-from control.config import load_config
-from control.simulate import simulate
-from control.tomei3 import Tomei3
+from rtloop.control.adaptive_pd import AdaptivePD, APDState
+from rtloop.control.casestudy import SCENARIOS, initial_offset_rad, run_scenario
+from rtloop.control.config import load_config
+from rtloop.control.simulate import simulate
+from rtloop.control.tomei3 import Tomei3
 
 CONFIG = load_config()
 Q0 = CONFIG.controller.setpoint_rad

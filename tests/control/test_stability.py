@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from control.config import load_config
-from control.stability import check_conditions, compute_bounds
-from tools.cli import main
+from rtloop.control.config import load_config
+from rtloop.control.stability import check_conditions, compute_bounds
+from rtloop.tools.cli import main
 
 CONFIG = load_config()
 

@@ -7,9 +7,9 @@ import math
 import numpy as np
 from hypothesis import given
 
-from control.dynamics import hold_and_integrate
-from control.robot import RobotModel
-from control.tomei3 import (TABLE_I_A_0KG, TABLE_I_A_5KG, ArmParameters, Tomei3,
+from rtloop.control.dynamics import hold_and_integrate
+from rtloop.control.robot import RobotModel
+from rtloop.control.tomei3 import (TABLE_I_A_0KG, TABLE_I_A_5KG, ArmParameters, Tomei3,
                             end_effector_position)
 from tests.control.strategies import joint_positions, joint_velocities, payloads, torques
 

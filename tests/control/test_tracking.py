@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from control.config import load_config
-from control.simulate import simulate
-from control.tomei3 import Tomei3
-from control.tracking import AdaptiveTracking, SlotineLi
-from control.trajectory import QuinticTrajectory
+from rtloop.control.config import load_config
+from rtloop.control.simulate import simulate
+from rtloop.control.tomei3 import Tomei3
+from rtloop.control.tracking import AdaptiveTracking, SlotineLi
+from rtloop.control.trajectory import QuinticTrajectory
 
 CONFIG = load_config()
 C, T = CONFIG.controller, CONFIG.tracking

@@ -7,9 +7,9 @@ import runpy
 import shutil
 from pathlib import Path
 
-from agv.manifest import load_manifest
-from control.config import load_config
-from control.stability import check_conditions
+from rtloop.agv.manifest import load_manifest
+from rtloop.control.config import load_config
+from rtloop.control.stability import check_conditions
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from hal.wire import (
+from rtloop.hal.wire import (
     CONTROL_ID,
     TORQUE_CMD_ID,
     ControlRequest,

@@ -7,12 +7,12 @@ from pathlib import Path
 
 import pytest
 
-from agv.layout import build_track
-from agv.manifest import write_manifest
-from firmware_sim.agv_device import AgvDevice
-from firmware_sim.app import agv_spec
-from firmware_sim.drive import DriveSettings
-from hal.wire import (
+from rtloop.agv.layout import build_track
+from rtloop.agv.manifest import write_manifest
+from rtloop.firmware_sim.agv_device import AgvDevice
+from rtloop.firmware_sim.app import agv_spec
+from rtloop.firmware_sim.drive import DriveSettings
+from rtloop.hal.wire import (
     AGV_FAULT_ID,
     AGV_HEARTBEAT_ID,
     CONTROL_ID,
@@ -33,7 +33,7 @@ from hal.wire import (
     encode_wheel_command,
     tick_delta,
 )
-from tools.cli import main
+from rtloop.tools.cli import main
 
 H = 0.01
 

@@ -9,8 +9,8 @@ from fw_helpers import Host, reseal
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from firmware_sim.drive import ArmDrive, DriveSettings
-from hal.wire import (
+from rtloop.firmware_sim.drive import ArmDrive, DriveSettings
+from rtloop.hal.wire import (
     ARM_FAULT_ID,
     ARM_HEARTBEAT_ID,
     HOST_HEARTBEAT_ID,

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from firmware_sim.faults import FaultInjector, FaultSpec, parse_fault
-from hal.wire import (
+from rtloop.firmware_sim.faults import FaultInjector, FaultSpec, parse_fault
+from rtloop.hal.wire import (
     JOINT_STATE_IDS,
     E2EReceiver,
     E2EStatus,

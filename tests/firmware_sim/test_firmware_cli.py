@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from tools.cli import main
+from rtloop.tools.cli import main
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -12,14 +12,14 @@ import cantools
 import pytest
 from fw_helpers import Client
 
-from control.config import load_config
-from firmware_sim.app import arm_node
-from firmware_sim.arm_device import ArmSettings
-from firmware_sim.bus import CanPort, parse_bus_url
-from firmware_sim.drive import DriveSettings
-from firmware_sim.faults import parse_fault
-from firmware_sim.node import NodeSettings, NodeThread
-from hal.wire import (
+from rtloop.control.config import load_config
+from rtloop.firmware_sim.app import arm_node
+from rtloop.firmware_sim.arm_device import ArmSettings
+from rtloop.firmware_sim.bus import CanPort, parse_bus_url
+from rtloop.firmware_sim.drive import DriveSettings
+from rtloop.firmware_sim.faults import parse_fault
+from rtloop.firmware_sim.node import NodeSettings, NodeThread
+from rtloop.hal.wire import (
     ARM_FAULT_ID,
     ARM_HEARTBEAT_ID,
     JOINT_STATE_IDS,
@@ -51,7 +51,7 @@ def buses() -> Iterator[tuple[CanPort, Client]]:
 
 
 def dbc() -> cantools.database.can.Database:
-    path = resources.files("hal.wire") / "rtloop.dbc"
+    path = resources.files("rtloop.hal.wire") / "rtloop.dbc"
     return cantools.database.load_string(path.read_text(), strict=True)
 
 

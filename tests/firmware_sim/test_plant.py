@@ -6,10 +6,10 @@ import math
 
 import pytest
 
-from control.dynamics import hold_and_integrate
-from control.tomei3 import Tomei3
-from firmware_sim.encoder import JointSensor
-from firmware_sim.plant import ArmPlant
+from rtloop.control.dynamics import hold_and_integrate
+from rtloop.control.tomei3 import Tomei3
+from rtloop.firmware_sim.encoder import JointSensor
+from rtloop.firmware_sim.plant import ArmPlant
 
 Q = (0.1, 0.6, -1.3)
 

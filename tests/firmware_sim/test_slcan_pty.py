@@ -15,12 +15,12 @@ import pytest
 import serial
 from fw_helpers import Client
 
-from control.casestudy import initial_offset_rad
-from control.config import load_config
-from firmware_sim.app import arm_node
-from firmware_sim.node import NodeSettings, NodeThread
-from firmware_sim.slcan_pty import SlcanPty
-from hal.wire import (
+from rtloop.control.casestudy import initial_offset_rad
+from rtloop.control.config import load_config
+from rtloop.firmware_sim.app import arm_node
+from rtloop.firmware_sim.node import NodeSettings, NodeThread
+from rtloop.firmware_sim.slcan_pty import SlcanPty
+from rtloop.hal.wire import (
     ARM_HEARTBEAT_ID,
     JOINT_STATE_IDS,
     ControlRequest,
@@ -121,7 +121,7 @@ def test_python_can_slcan_in_thread_torque_in_states_out() -> None:
 
 def test_rtloop_firmware_slcan_pty_process_and_sigint() -> None:
     proc = subprocess.Popen(
-        [sys.executable, "-m", "tools.cli", "firmware", "--slcan-pty", "--lockstep",
+        [sys.executable, "-m", "rtloop.tools.cli", "firmware", "--slcan-pty", "--lockstep",
          "--scenario", "fig4", "--duration", "60"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         cwd=os.path.dirname(os.path.dirname(os.path.dirname(__file__))))

@@ -12,11 +12,11 @@ from collections.abc import Iterator
 
 import pytest
 
-from hal.backend import Backend, State
-from hal.clock import Clock, SteppedClock
-from hal.errors import HalConfigError, HalError, HalStateError
-from hal.records import Command, Measurement
-from hal.url import open_backend
+from rtloop.hal.backend import Backend, State
+from rtloop.hal.clock import Clock, SteppedClock
+from rtloop.hal.errors import HalConfigError, HalError, HalStateError
+from rtloop.hal.records import Command, Measurement
+from rtloop.hal.url import open_backend
 
 
 class BackendContract:

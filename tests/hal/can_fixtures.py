@@ -13,15 +13,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from control.config import load_config
-from control.factory import make_regulator
-from hal.adapter import ArmAdapter
-from hal.can_backend import CanBackend
-from hal.clock import PacedClock, SteppedClock
-from hal.loop import ControlLoop, LoopResult, LoopSettings
-from hal.realtime import NONE, RealtimeOptions, RealtimeSession
-from hal.session import RunSpec, SessionResult, run_session
-from hal.url import open_backend
+from rtloop.control.config import load_config
+from rtloop.control.factory import make_regulator
+from rtloop.hal.adapter import ArmAdapter
+from rtloop.hal.can_backend import CanBackend
+from rtloop.hal.clock import PacedClock, SteppedClock
+from rtloop.hal.loop import ControlLoop, LoopResult, LoopSettings
+from rtloop.hal.realtime import NONE, RealtimeOptions, RealtimeSession
+from rtloop.hal.session import RunSpec, SessionResult, run_session
+from rtloop.hal.url import open_backend
 from tests.hal.can_peer import Inject, PeerArm, SlcanPty, VirtualPort
 
 _names = itertools.count()
@@ -90,10 +90,10 @@ def loop_apd(url: str, duration_s: float, stepped: bool = True, max_stale: int =
 def firmware_virtual(lockstep: bool = True, initial_error_mm: float = 0.0,
                      payload_kg: float = 0.0) -> Iterator[tuple[str, Any]]:
     """firmware_sim's arm node on a fresh virtual bus, in a thread; yields (URL, NodeThread)."""
-    from firmware_sim.app import arm_node
-    from firmware_sim.arm_device import ArmSettings
-    from firmware_sim.bus import CanPort
-    from firmware_sim.node import NodeSettings, NodeThread
+    from rtloop.firmware_sim.app import arm_node
+    from rtloop.firmware_sim.arm_device import ArmSettings
+    from rtloop.firmware_sim.bus import CanPort
+    from rtloop.firmware_sim.node import NodeSettings, NodeThread
 
     name = f"rtloop-fw-{next(_names)}"
     port = CanPort.open(f"virtual://{name}")
@@ -152,7 +152,7 @@ def firmware_slcan(*args: str, prefix: tuple[str, ...] = ()) -> Iterator[Firmwar
 
     ``prefix``: a command to run it under (e.g. ``chrt -f 50 taskset -c 1``).
     """
-    proc = subprocess.Popen([*prefix, sys.executable, "-m", "tools.cli", "firmware",
+    proc = subprocess.Popen([*prefix, sys.executable, "-m", "rtloop.tools.cli", "firmware",
                              "--slcan-pty", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, cwd=ROOT)
     assert proc.stdout is not None

@@ -20,10 +20,10 @@ from dataclasses import dataclass, field
 
 import can
 
-from control.casestudy import initial_offset_rad
-from control.config import load_config
-from firmware_sim.plant import ArmPlant
-from hal.wire import (
+from rtloop.control.casestudy import initial_offset_rad
+from rtloop.control.config import load_config
+from rtloop.firmware_sim.plant import ArmPlant
+from rtloop.hal.wire import (
     ARM_HEARTBEAT_ID,
     CONTROL_ID,
     FRESH,

@@ -6,7 +6,7 @@ from collections.abc import Iterator
 
 import pytest
 
-from hal.backend import open_backends
+from rtloop.hal.backend import open_backends
 
 
 @pytest.fixture(autouse=True)

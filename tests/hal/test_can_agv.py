@@ -8,10 +8,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hal.can_agv import SPEED_MAX_M_S, wheel_speeds_m_s
-from hal.can_agv_receive import AgvOdometry, agv_measurement, decode_state
-from hal.records import Command
-from hal.wire import (
+from rtloop.hal.can_agv import SPEED_MAX_M_S, wheel_speeds_m_s
+from rtloop.hal.can_agv_receive import AgvOdometry, agv_measurement, decode_state
+from rtloop.hal.records import Command
+from rtloop.hal.wire import (
     HeadReading,
     encode_range_sensor,
     encode_reading_heads,

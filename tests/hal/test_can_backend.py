@@ -9,14 +9,14 @@ import can
 import cantools
 import pytest
 
-from hal.backend import Backend, State
-from hal.can_backend import CanBackend
-from hal.can_faults import CanFaultError, CanLinkError, FaultKind
-from hal.clock import Clock, SteppedClock
-from hal.loop import Outcome
-from hal.records import Command
-from hal.url import open_backend
-from hal.wire import (
+from rtloop.hal.backend import Backend, State
+from rtloop.hal.can_backend import CanBackend
+from rtloop.hal.can_faults import CanFaultError, CanLinkError, FaultKind
+from rtloop.hal.clock import Clock, SteppedClock
+from rtloop.hal.loop import Outcome
+from rtloop.hal.records import Command
+from rtloop.hal.url import open_backend
+from rtloop.hal.wire import (
     ARM_FAULT_ID,
     TORQUE_MAX_NM,
     ControlRequest,

@@ -22,12 +22,12 @@ import can
 import numpy as np
 import pytest
 
-from hal.backend import Backend
-from hal.clock import Clock
-from hal.log import load_log
-from hal.loop import Outcome
-from hal.url import open_backend
-from hal.wire import (
+from rtloop.hal.backend import Backend
+from rtloop.hal.clock import Clock
+from rtloop.hal.log import load_log
+from rtloop.hal.loop import Outcome
+from rtloop.hal.url import open_backend
+from rtloop.hal.wire import (
     ARM_FAULT_ID,
     ARM_HEARTBEAT_ID,
     CONTROL_ID,
@@ -41,7 +41,7 @@ from hal.wire import (
     decode_joint_state,
 )
 from tests.hal.backend_contract import BackendContract
-from hal.realtime import NONE
+from rtloop.hal.realtime import NONE
 from tests.hal.can_fixtures import (
     FIRMWARE_RT,
     HOST_RT,
@@ -53,7 +53,7 @@ from tests.hal.can_fixtures import (
     realtime_available,
     run_apd,
 )
-from tools.cli import main
+from rtloop.tools.cli import main
 
 FIG4_SIM = "sim://tomei3?payload_kg=0&initial_error_mm=412"
 
@@ -172,7 +172,7 @@ def test_killing_the_controller_leaves_zero_torque_within_the_watchdog_time_out(
     with firmware_slcan("--scenario", "fig4", "--watchdog-ms", str(watchdog_ms),
                         prefix=FIRMWARE_RT if rt else ()) as fw:
         ctl = subprocess.Popen(
-            [sys.executable, "-m", "tools.cli", "run", "--hal", fw.url, "--controller", "apd",
+            [sys.executable, "-m", "rtloop.tools.cli", "run", "--hal", fw.url, "--controller", "apd",
              "--paced", "--duration", "60", "--quiet", *host_rt],
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
         time.sleep(2.5)

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from hal.can_backend import CanBackend
-from hal.can_settings import CanSettings
-from hal.errors import HalConfigError
-from hal.url import parse_url
+from rtloop.hal.can_backend import CanBackend
+from rtloop.hal.can_settings import CanSettings
+from rtloop.hal.errors import HalConfigError
+from rtloop.hal.url import parse_url
 
 _IMPORTS_CAN = re.compile(r"^\s*(import can\b|from can(\.\w+)* import )", re.MULTILINE)
 
@@ -73,7 +73,7 @@ def test_only_the_can_modules_import_python_can() -> None:
 
 
 def test_parsing_a_can_url_does_not_import_python_can() -> None:
-    code = ("import sys\nfrom hal.can_settings import parse_can_url\nfrom hal.url import split_url\n"
+    code = ("import sys\nfrom rtloop.hal.can_settings import parse_can_url\nfrom rtloop.hal.url import split_url\n"
             "parse_can_url(split_url('slcan:///dev/ttyACM0?bitrate=500000'))\n"
             "assert 'can' not in sys.modules and 'serial' not in sys.modules\n")
     subprocess.run([sys.executable, "-c", code], check=True)

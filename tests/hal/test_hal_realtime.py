@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
-from hal.clock import PacedClock, SteppedClock
-from hal.realtime import RealtimeOptions, RealtimeSession
+from rtloop.hal.clock import PacedClock, SteppedClock
+from rtloop.hal.realtime import RealtimeOptions, RealtimeSession
 
 
 def test_session_reports_each_technique_and_restores_the_thread() -> None:

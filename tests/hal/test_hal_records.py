@@ -7,8 +7,8 @@ import math
 
 import pytest
 
-from hal.errors import HalConfigError
-from hal.records import Command, HeadSample, Measurement, PlantShape
+from rtloop.hal.errors import HalConfigError
+from rtloop.hal.records import Command, HeadSample, Measurement, PlantShape
 
 
 def test_records_are_frozen() -> None:

@@ -7,9 +7,9 @@ import sys
 
 import pytest
 
-from hal.errors import HalConfigError
-from hal.sim import SimBackend, SimSettings
-from hal.url import BACKENDS, parse_url, split_url
+from rtloop.hal.errors import HalConfigError
+from rtloop.hal.sim import SimBackend, SimSettings
+from rtloop.hal.url import BACKENDS, parse_url, split_url
 
 
 def test_split_url() -> None:
@@ -56,15 +56,15 @@ def test_bad_urls_are_rejected_with_the_grammar(url: str, match: str) -> None:
 
 
 def test_registered_but_absent_backend_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setitem(BACKENDS, "socketcan", "hal.not_built_here:CanBackend")
+    monkeypatch.setitem(BACKENDS, "socketcan", "rtloop.hal.not_built_here:CanBackend")
     with pytest.raises(HalConfigError, match="socketcan:// is registered but its backend "
-                                             "hal.not_built_here is not installed"):
+                                             "rtloop.hal.not_built_here is not installed"):
         parse_url("socketcan://vcan0")
 
 
 def test_sim_does_not_import_python_can() -> None:
-    code = ("import sys\nfrom hal.clock import SteppedClock\nfrom hal.url import open_backend\n"
-            "from hal.session import run_session\nimport tools.run\n"
+    code = ("import sys\nfrom rtloop.hal.clock import SteppedClock\nfrom rtloop.hal.url import open_backend\n"
+            "from hal.session import run_session\nimport rtloop.tools.run\n"
             "with open_backend('sim://tomei3', SteppedClock()) as b:\n    b.read()\n"
             "bad = sorted(m for m in sys.modules if m == 'can' or m.startswith('can.')"
             " or m == 'serial')\nassert not bad, bad\n")

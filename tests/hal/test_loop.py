@@ -8,17 +8,17 @@ from typing import Any
 import numpy as np
 import pytest
 
-from control.casestudy import SCENARIOS, run_scenario
-from control.config import load_config
-from control.factory import make_regulator
-from hal.adapter import ArmAdapter
-from hal.backend import State
-from hal.clock import SteppedClock
-from hal.errors import HalConnectionError
-from hal.loop import ControlLoop, LoopSettings, Outcome, StopFlag
-from hal.realtime import NONE
-from hal.session import RunSpec, SessionResult, run_session
-from hal.url import open_backend
+from rtloop.control.casestudy import SCENARIOS, run_scenario
+from rtloop.control.config import load_config
+from rtloop.control.factory import make_regulator
+from rtloop.hal.adapter import ArmAdapter
+from rtloop.hal.backend import State
+from rtloop.hal.clock import SteppedClock
+from rtloop.hal.errors import HalConnectionError
+from rtloop.hal.loop import ControlLoop, LoopSettings, Outcome, StopFlag
+from rtloop.hal.realtime import NONE
+from rtloop.hal.session import RunSpec, SessionResult, run_session
+from rtloop.hal.url import open_backend
 
 CONFIG = load_config()
 Q0 = CONFIG.controller.setpoint_rad

@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from control.casestudy import SCENARIOS, run_scenario
-from control.config import load_config
-from hal.log import load_log
-from tools.cli import main
+from rtloop.control.casestudy import SCENARIOS, run_scenario
+from rtloop.control.config import load_config
+from rtloop.hal.log import load_log
+from rtloop.tools.cli import main
 
 FIG4 = "sim://tomei3?payload_kg=0&initial_error_mm=412"
 ROOT = Path(__file__).resolve().parents[2]
@@ -72,7 +72,7 @@ def test_fault_exits_1(capsys: pytest.CaptureFixture[str]) -> None:
 
 def _paced_then_signal(tmp_path: Path, sig: signal.Signals) -> tuple[int, Path, str]:
     log = tmp_path / "paced.npz"
-    cmd = [sys.executable, "-m", "tools.run", "--hal", FIG4, "--controller", "apd",
+    cmd = [sys.executable, "-m", "rtloop.tools.run", "--hal", FIG4, "--controller", "apd",
            "--paced", "--duration", "30", "--log", str(log), "--flush-s", "0.2", "--quiet"]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env=dict(os.environ, PYTHONPATH=str(ROOT)))

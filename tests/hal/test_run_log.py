@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hal.log import LogWriter, export_csv, load_log
-from hal.recorder import Recorder
+from rtloop.hal.log import LogWriter, export_csv, load_log
+from rtloop.hal.recorder import Recorder
 
 FIELDS = {"k": ((), "i8"), "x": ((2,), "f8"), "ok": ((), "?")}
 

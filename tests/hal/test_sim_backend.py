@@ -6,14 +6,14 @@ import math
 
 import pytest
 
-from control.config import load_config
-from control.dynamics import hold_and_integrate
-from hal.backend import State
-from hal.clock import SteppedClock
-from hal.errors import HalConnectionError
-from hal.records import Command
-from hal.sim import SimBackend
-from hal.url import open_backend
+from rtloop.control.config import load_config
+from rtloop.control.dynamics import hold_and_integrate
+from rtloop.hal.backend import State
+from rtloop.hal.clock import SteppedClock
+from rtloop.hal.errors import HalConnectionError
+from rtloop.hal.records import Command
+from rtloop.hal.sim import SimBackend
+from rtloop.hal.url import open_backend
 
 H = 1e-3
 

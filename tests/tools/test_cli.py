@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from tools.cli import SUBCOMMANDS, main
+from rtloop.tools.cli import SUBCOMMANDS, main
 
 AGV_ACTIONS = ("track", "decode", "drive")
 COMMANDS = [[c] for c in SUBCOMMANDS] + [["agv", a] for a in AGV_ACTIONS]
@@ -25,7 +25,7 @@ def test_every_command_has_help_with_examples(argv, capsys):
 def test_errors_are_one_line_and_verbose_shows_the_traceback(tmp_path):
     bad = tmp_path / "arm.toml"
     bad.write_text("[robot]\nmodel = 'tomei3'\n")
-    cmd = [sys.executable, "-m", "tools.cli"]
+    cmd = [sys.executable, "-m", "rtloop.tools.cli"]
     plain = subprocess.run([*cmd, "gains", "--config", str(bad)], capture_output=True, text=True)
     assert plain.returncode == 2
     lines = plain.stderr.strip().splitlines()

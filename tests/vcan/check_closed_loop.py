@@ -23,8 +23,8 @@ import can
 import cantools
 
 from candump import read_log, undecodable  # tests/vcan/candump.py, next to this script
-from hal.log import load_log
-from hal.wire import FRAMES_BY_ID, JOINT_STATE_IDS, TORQUE_CMD_ID, crc_ok
+from rtloop.hal.log import load_log
+from rtloop.hal.wire import FRAMES_BY_ID, JOINT_STATE_IDS, TORQUE_CMD_ID, crc_ok
 
 MAX_ERROR_MM = 0.1
 MAX_ESTIMATE_ERROR_KG = 0.1

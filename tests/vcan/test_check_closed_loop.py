@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from tests.hal.can_fixtures import firmware_slcan
-from tools.cli import main
+from rtloop.tools.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
 CHECK = ROOT / "tests" / "vcan" / "check_closed_loop.py"

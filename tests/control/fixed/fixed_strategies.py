@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from hypothesis import strategies as st
 
-from control.config import load_config
-from control.fixed import derive
+from rtloop.control.config import load_config
+from rtloop.control.fixed import derive
 
 CONFIG = load_config()
 DERIVATION = derive(CONFIG)

@@ -7,11 +7,11 @@ import math
 
 import pytest
 
-from control.config import load_config
-from control.factory import make_regulator
-from control.fixed import FIXED_REGULATORS, FixedConfig, make_fixed_regulator
-from control.simulate import simulate
-from control.types import JointMeasurement, TorqueCommand
+from rtloop.control.config import load_config
+from rtloop.control.factory import make_regulator
+from rtloop.control.fixed import FIXED_REGULATORS, FixedConfig, make_fixed_regulator
+from rtloop.control.simulate import simulate
+from rtloop.control.types import JointMeasurement, TorqueCommand
 
 CONFIG = load_config()
 Q0 = CONFIG.controller.setpoint_rad

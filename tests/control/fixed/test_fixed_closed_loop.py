@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import pytest
 
-from control.casestudy import SCENARIOS, metrics, run_scenario
-from control.config import load_config
-from control.fixed import make_fixed_regulator
+from rtloop.control.casestudy import SCENARIOS, metrics, run_scenario
+from rtloop.control.config import load_config
+from rtloop.control.fixed import make_fixed_regulator
 
 CONFIG = load_config()
 FIG = {s.name: s for s in SCENARIOS}

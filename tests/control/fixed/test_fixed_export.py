@@ -9,10 +9,10 @@ import subprocess
 
 import pytest
 
-from control.config import load_config
-from control.fixed import derive
-from control.fixed.export import render_c, report
-from tools.cli import main
+from rtloop.control.config import load_config
+from rtloop.control.fixed import derive
+from rtloop.control.fixed.export import render_c, report
+from rtloop.tools.cli import main
 
 D = derive(load_config())
 
@@ -62,7 +62,7 @@ def test_a_c_port_on_the_generated_header_is_bit_exact_with_the_python_step(tmp_
     # integers out for the same integers in proves the rounding rule and the formats port.
     import random
 
-    from control.fixed.controllers import FixedAPD
+    from rtloop.control.fixed.controllers import FixedAPD
     from tests.control.fixed.fixed_strategies import M_MAX, V_MAX
 
     here = __file__.rsplit("/", 1)[0]

@@ -13,8 +13,8 @@ import textwrap
 import pytest
 from hypothesis import given, settings
 
-from control.fixed import controllers, make_fixed_regulator, qformat
-from control.fixed.trig import CosTable, PhaseConverter
+from rtloop.control.fixed import controllers, make_fixed_regulator, qformat
+from rtloop.control.fixed.trig import CosTable, PhaseConverter
 from tests.control.fixed.fixed_strategies import CONFIG, positions, velocities
 
 STEP_PATH = [controllers,  # the whole module: laws, gravity, limiter

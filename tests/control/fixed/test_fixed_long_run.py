@@ -22,9 +22,9 @@ import math
 import numpy as np
 import pytest
 
-from control.config import load_config
-from control.fixed import make_fixed_regulator
-from control.tomei3 import Tomei3
+from rtloop.control.config import load_config
+from rtloop.control.fixed import make_fixed_regulator
+from rtloop.control.tomei3 import Tomei3
 
 CONFIG = load_config()
 STEPS = 1_000_000

@@ -12,9 +12,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from control.fixed import FixedConfig, FixedConfigError, make_fixed_regulator
-from control.fixed.controllers import Term, prove_sum
-from control.fixed.qformat import INT32_MAX, INT32_MIN, INT64_MAX
+from rtloop.control.fixed import FixedConfig, FixedConfigError, make_fixed_regulator
+from rtloop.control.fixed.controllers import Term, prove_sum
+from rtloop.control.fixed.qformat import INT32_MAX, INT32_MIN, INT64_MAX
 from tests.control.fixed.fixed_strategies import CONFIG
 
 int32s = st.integers(INT32_MIN, INT32_MAX)

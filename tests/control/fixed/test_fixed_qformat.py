@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from control.fixed.qformat import (INT32_MAX, INT32_MIN, INT64_MAX, INT64_MIN, QFormat,
+from rtloop.control.fixed.qformat import (INT32_MAX, INT32_MIN, INT64_MAX, INT64_MIN, QFormat,
                                    Saturations, add64, div_round, frac_bits_for, mul64, rshift,
                                    sat32)
 

@@ -6,8 +6,8 @@ import dataclasses
 
 import pytest
 
-from control.config import ConfigError, load_config
-from control.fixed import FixedConfig, FixedConfigError, derive, fixed_config_from_dict
+from rtloop.control.config import ConfigError, load_config
+from rtloop.control.fixed import FixedConfig, FixedConfigError, derive, fixed_config_from_dict
 
 CONFIG = load_config()
 

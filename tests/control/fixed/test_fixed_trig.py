@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from control.fixed.qformat import Saturations
-from control.fixed.trig import CosTable, PhaseConverter
+from rtloop.control.fixed.qformat import Saturations
+from rtloop.control.fixed.trig import CosTable, PhaseConverter
 from tests.control.fixed.fixed_strategies import phases
 
 TABLE = CosTable(12, 30)

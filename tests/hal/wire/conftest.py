@@ -15,8 +15,8 @@ import pytest
 from cantools.database.can import Database
 from hypothesis import strategies as st
 
-from hal.wire.generate import load_dbc
-from hal.wire.layout import FrameSpec, SignalSpec
+from rtloop.hal.wire.generate import load_dbc
+from rtloop.hal.wire.layout import FrameSpec, SignalSpec
 
 
 def raw_ranges(sig: SignalSpec) -> tuple[int, int]:

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hal.wire.busload import (
+from rtloop.hal.wire.busload import (
     AGV_BUS,
     ARM_BUS,
     BusConfig,

@@ -11,15 +11,15 @@ from cantools.database.can import Database
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hal.wire import (
+from rtloop.hal.wire import (
     decode_joint_state,
     decode_torque_command,
     encode_joint_state,
     encode_torque_command,
     encode_wheel_command,
 )
-from hal.wire.codec import CODECS
-from hal.wire.layout import FRAMES
+from rtloop.hal.wire.codec import CODECS
+from rtloop.hal.wire.layout import FRAMES
 
 NAMES = sorted(FRAMES)
 counters = st.integers(0, 15)

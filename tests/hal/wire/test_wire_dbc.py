@@ -8,8 +8,8 @@ from pathlib import Path
 import cantools
 from cantools.database.can import Database
 
-from hal.wire import ControlRequest, ControlTarget, FaultCode, NodeState
-from hal.wire.layout import FRAMES
+from rtloop.hal.wire import ControlRequest, ControlTarget, FaultCode, NodeState
+from rtloop.hal.wire.layout import FRAMES
 
 E2E = ("CRC", "Counter")
 HEADS = tuple(f"Head{h}{f}" for h in range(1, 5) for f in ("Guide", "Code", "Sync", "CodeLatched"))
@@ -36,7 +36,7 @@ DOCUMENTED = {
 
 
 def test_packaged_dbc_is_reachable_as_package_data() -> None:
-    resource = importlib.resources.files("hal.wire") / "rtloop.dbc"
+    resource = importlib.resources.files("rtloop.hal.wire") / "rtloop.dbc"
     assert resource.is_file()
     assert "BO_ 256 TORQUE_CMD" in resource.read_text()
 
@@ -48,7 +48,7 @@ def test_dbc_loads_strict_and_has_the_documented_messages(dbc: Database) -> None
 
 
 def test_strict_loading_rejects_overlapping_signals(tmp_path: Path) -> None:
-    text = (importlib.resources.files("hal.wire") / "rtloop.dbc").read_text()
+    text = (importlib.resources.files("rtloop.hal.wire") / "rtloop.dbc").read_text()
     broken = text.replace("SG_ Torque2 : 32|16@1-", "SG_ Torque2 : 24|16@1-")
     path = tmp_path / "broken.dbc"
     path.write_text(broken)

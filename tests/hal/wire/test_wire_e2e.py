@@ -8,9 +8,9 @@ from cantools.autosar import compute_profile2_crc
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hal.wire.codec import CODECS
-from hal.wire.e2e import FRESH, E2EReceiver, E2EStatus, crc_ok, e2e_crc, next_counter
-from hal.wire.layout import FRAMES, frame_spec
+from rtloop.hal.wire.codec import CODECS
+from rtloop.hal.wire.e2e import FRESH, E2EReceiver, E2EStatus, crc_ok, e2e_crc, next_counter
+from rtloop.hal.wire.layout import FRAMES, frame_spec
 
 NAMES = sorted(FRAMES)
 

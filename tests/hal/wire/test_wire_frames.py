@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hal.wire import (
+from rtloop.hal.wire import (
     TORQUE_MAX_NM,
     TORQUE_MIN_NM,
     ControlRequest,
@@ -39,7 +39,7 @@ from hal.wire import (
     tick_delta,
     wrap_ticks,
 )
-from hal.wire.codec import CODECS
+from rtloop.hal.wire.codec import CODECS
 
 counters = st.integers(0, 15)
 head_readings = st.builds(HeadReading, st.booleans(), st.booleans(), st.booleans(),

@@ -5,11 +5,11 @@ from __future__ import annotations
 import pytest
 from cantools.database.can import Database
 
-from hal.wire.generate import TABLE_PATH, main, partition, render
+from rtloop.hal.wire.generate import TABLE_PATH, main, partition, render
 
 
 def test_committed_table_is_regenerated_exactly(dbc: Database) -> None:
-    assert TABLE_PATH.read_text() == render(dbc), "run: python -m hal.wire.generate"
+    assert TABLE_PATH.read_text() == render(dbc), "run: python -m rtloop.hal.wire.generate"
 
 
 def test_check_mode_reports_up_to_date() -> None:

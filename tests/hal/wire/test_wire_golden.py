@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from cantools.autosar import compute_profile2_crc
 
-from hal.wire import (
+from rtloop.hal.wire import (
     ControlRequest,
     ControlTarget,
     FaultCode,
@@ -20,7 +20,7 @@ from hal.wire import (
     encode_reading_heads,
     encode_torque_command,
 )
-from hal.wire.e2e import e2e_crc
+from rtloop.hal.wire.e2e import e2e_crc
 
 
 def test_crc8h2f_check_value() -> None:
