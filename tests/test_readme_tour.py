@@ -9,14 +9,12 @@ package index (pip), as ``make demo`` does.
 from __future__ import annotations
 
 import json
-import os
 import re
-import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from tests.fresh_install import FreshInstall
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -28,28 +26,11 @@ def tour_block() -> str:
     return section.group(1)
 
 
-def _copy_project(dest: Path) -> None:
-    files = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=True
-                           ).stdout.decode().split("\0")
-    for name in filter(None, files):
-        src = ROOT / name
-        if src.is_file():  # a file deleted in the work tree but not yet in git is skipped
-            (dest / name).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, dest / name)
-
-
 @pytest.mark.slow
-def test_readme_tour_runs_in_a_fresh_environment(tmp_path: Path) -> None:
-    project, venv = tmp_path / "rtloop", tmp_path / "venv"
-    _copy_project(project)
-    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
-    subprocess.run([str(venv / "bin" / "pip"), "install", "--quiet", str(project)], check=True,
-                   timeout=900)
-    env = {**os.environ, "PATH": f"{venv / 'bin'}{os.pathsep}{os.environ['PATH']}"}
-    env.pop("PYTHONPATH", None)  # the installed package, not this checkout
-    env.pop("VIRTUAL_ENV", None)
-    done = subprocess.run(["bash", "-euo", "pipefail", "-c", tour_block()], cwd=project, env=env,
-                          capture_output=True, text=True, timeout=900)
+def test_readme_tour_runs_in_a_fresh_environment(fresh_install: FreshInstall) -> None:
+    project = fresh_install.project
+    done = subprocess.run(["bash", "-euo", "pipefail", "-c", tour_block()], cwd=project,
+                          env=fresh_install.env, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stdout[-4000:] + done.stderr[-4000:]
     out = project / "out"
     metrics = json.loads((out / "casestudy" / "metrics.json").read_text())
