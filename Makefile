@@ -3,7 +3,7 @@ PYTHON ?= python3.11
 VENV   ?= .venv
 BIN     = $(VENV)/bin
 
-.PHONY: demo test test-vcan bench clean
+.PHONY: demo test check lint typecheck test-vcan bench clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -16,6 +16,21 @@ demo: $(BIN)/.installed
 
 test: $(BIN)/.installed
 	$(BIN)/python -m pytest
+
+# Lint and static types (CI runs both as a named step of .ci/run).
+check: lint typecheck
+
+lint: $(BIN)/.installed
+	$(BIN)/ruff check .
+
+# mypy --strict over the installed layout (rtloop.control is ./control, ...): mypy does not run
+# rtloop/__init__.py's source-tree mapping, so it reads a tree of links that has that layout.
+MYPY_TREE = build/mypy
+typecheck: $(BIN)/.installed
+	rm -rf $(MYPY_TREE) && mkdir -p $(MYPY_TREE)/rtloop
+	for f in rtloop/*.py control hal agv firmware_sim tools; do \
+	    ln -s "$(CURDIR)/$$f" $(MYPY_TREE)/rtloop/$$(basename $$f); done
+	cd $(MYPY_TREE) && $(CURDIR)/$(BIN)/mypy --config-file $(CURDIR)/pyproject.toml -p rtloop
 
 # Real SocketCAN tests in a QEMU guest (the host kernel has no CAN); see docs/vcan.md.
 test-vcan: $(BIN)/.installed
