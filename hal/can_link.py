@@ -11,18 +11,31 @@ queue; a writer thread formats and writes it, and ``close()`` drains the queue a
 file (the log is flushed on every path out, including faults). Log time stamps are wall-clock
 epoch seconds (python-can's receive stamps; ``time.time()`` for frames sent), as candump
 writes them; control time stamps never come from python-can (see ``hal.can_backend``).
+The log says what happened: a frame whose send failed is not logged as sent; in its place the
+log has a SocketCAN error frame of class ``CAN_ERR_TX_TIMEOUT`` (candump's ``20000001#...``;
+its first two data bytes are the failed frame's ID, big-endian), so a capture after a lost port
+shows the failure, not zero torque "sent".
+
+Exclusive devices: an ``slcan://`` port is locked (``flock``) before python-can opens it, so a
+second host cannot open the same adapter and interleave commands to one drive (it gets
+OPEN_FAILED naming the port); the lock goes with ``close()`` or the process.
+
+``close()`` never raises: a bus that is already gone (the adapter unplugged, the firmware's pty
+closed) cannot be shut down cleanly, and the fault that lost it was reported where it happened;
+the shutdown error is kept in ``close_error`` for the run's summary.
 """
 
 from __future__ import annotations
 
 import errno
+import fcntl
 import os
 import queue
 import select
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import can
 import serial
@@ -30,9 +43,21 @@ import serial
 from rtloop.hal.can_faults import FaultKind, can_error, describe_error_frame
 from rtloop.hal.can_settings import CanSettings
 
+#: SocketCAN's error class "TX timeout (by netdevice driver)", with CAN_ERR_FLAG: the log entry
+#: that stands for a frame whose send failed
+CAN_ERR_FLAG = 0x20000000
+CAN_ERR_TX_TIMEOUT = 0x00000001
+
 #: how long send() may wait for room in a serial adapter's output buffer, s; SocketCAN and
 #: the virtual bus never wait ("Transmit buffer full" at once, reported as TX_BUFFER_FULL)
 SERIAL_SEND_TIMEOUT_S = 0.01
+
+
+class SendFailure(NamedTuple):
+    """A frame that was not sent: logged as a TX-timeout error frame, not as the frame."""
+
+    frame_id: int
+    stamp: float
 
 
 class FrameLog:
@@ -41,14 +66,15 @@ class FrameLog:
     def __init__(self, path: Path, channel: str) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         self.path = path
+        self.channel = channel
         self._writer = can.CanutilsLogWriter(str(path), channel=channel)
-        self._queue: queue.SimpleQueue[can.Message | threading.Event | None] = \
+        self._queue: queue.SimpleQueue[can.Message | SendFailure | threading.Event | None] = \
             queue.SimpleQueue()
         self._thread = threading.Thread(target=self._drain, name="can-log", daemon=True)
         self._thread.start()
         self.frames = 0
 
-    def put(self, msg: can.Message) -> None:
+    def put(self, msg: can.Message | SendFailure) -> None:
         self._queue.put(msg)
 
     def _drain(self) -> None:
@@ -57,6 +83,11 @@ class FrameLog:
             if isinstance(item, threading.Event):
                 self._writer.file.flush()
                 item.set()
+                continue
+            if isinstance(item, SendFailure):  # python-can writes every error frame as 0x80
+                self._writer.file.write(
+                    f"({item.stamp:f}) {self.channel} {CAN_ERR_FLAG | CAN_ERR_TX_TIMEOUT:08X}"
+                    f"#{item.frame_id:04X}{'00' * 6}\n")
                 continue
             write(item)
             self.frames += 1
@@ -85,6 +116,8 @@ class CanLink:
         self.bus: can.BusABC | None = None
         self.log: FrameLog | None = None
         self._slcan: SlcanLine | None = None
+        self._lock_fd: int | None = None
+        self.close_error: str | None = None
 
     # --- lifecycle -------------------------------------------------------------------
     def open(self) -> None:
@@ -96,11 +129,13 @@ class CanLink:
             # 1 ms, which is the whole cycle at 1 kHz)
             kwargs.update(bitrate=s.bitrate, tty_baudrate=s.tty_baudrate,
                           sleep_after_open=s.open_delay_s, timeout=0)
+            self._lock_port(s.channel)
         else:
             kwargs["receive_own_messages"] = s.receive_own
         try:
             self.bus = can.Bus(**kwargs)
         except (can.CanError, OSError, ValueError) as exc:
+            self._unlock_port()
             raise can_error(self.description, FaultKind.OPEN_FAILED,
                             f"cannot open the bus: {exc}") from exc
         if s.scheme == "slcan":
@@ -109,13 +144,40 @@ class CanLink:
             channel = s.channel if s.scheme != "slcan" else "slcan0"
             self.log = FrameLog(s.log_path, channel)
 
+    def _lock_port(self, port: str) -> None:
+        """Take the exclusive lock of a serial port before anything is written to it."""
+        try:
+            fd = os.open(port, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+        except OSError as exc:
+            raise can_error(self.description, FaultKind.OPEN_FAILED,
+                            f"cannot open the serial port {port!r}: {exc.strerror}") from exc
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            os.close(fd)
+            if exc.errno in (errno.EWOULDBLOCK, errno.EACCES):
+                raise can_error(self.description, FaultKind.OPEN_FAILED,
+                                f"the serial port {port!r} is in use by another host (it is "
+                                "locked): one host drives a device at a time") from None
+            raise can_error(self.description, FaultKind.OPEN_FAILED,
+                            f"cannot lock the serial port {port!r}: {exc.strerror}") from exc
+        self._lock_fd = fd
+
+    def _unlock_port(self) -> None:
+        fd, self._lock_fd = self._lock_fd, None
+        if fd is not None:
+            os.close(fd)  # closing the descriptor releases its flock
+
     def close(self) -> None:
-        """Shut the bus down and flush the log; safe to call more than once."""
+        """Shut the bus down and flush the log; safe to call more than once, never raises."""
         bus, self.bus = self.bus, None
         try:
             if bus is not None:
                 bus.shutdown()
+        except (can.CanError, OSError, ValueError, serial.SerialException) as exc:
+            self.close_error = f"{type(exc).__name__}: {exc}"
         finally:
+            self._unlock_port()
             if self.log is not None:
                 self.log.close()
 
@@ -132,11 +194,12 @@ class CanLink:
             else:
                 bus.send(msg, 0.0)
         except (can.CanError, OSError, serial.SerialTimeoutException) as exc:
+            if self.log is not None:
+                self.log.put(SendFailure(frame_id, msg.timestamp))
             raise can_error(self.description, _send_fault_kind(exc),
                             f"send of frame 0x{frame_id:03X} failed: {exc}") from exc
-        finally:
-            if self.log is not None:
-                self.log.put(msg)
+        if self.log is not None:
+            self.log.put(msg)
 
     def recv(self, timeout_s: float) -> can.Message | None:
         """The next frame within ``timeout_s`` (0 = only what is queued), or None."""
