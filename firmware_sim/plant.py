@@ -4,12 +4,16 @@ The torque written by the host is held until the next write (zero-order hold); t
 is advanced lazily to the time asked for, with classical RK4 from ``control.dynamics`` in
 equal steps no longer than ``step_s``. While the brake is engaged (the drive is disabled)
 the arm is held still and time passes without motion.
+
+A state that leaves every physical range (``control.divergence``: an unstable loop) raises
+``DivergedError`` naming the time and the signal, instead of integrating on into nan.
 """
 
 from __future__ import annotations
 
 import math
 
+from rtloop.control.divergence import Divergence, DivergedError, check_arm_state
 from rtloop.control.dynamics import hold_and_integrate
 from rtloop.control.robot import RobotModel, Vector
 
@@ -54,5 +58,12 @@ class ArmPlant:
             return
         # 1e-9 keeps an interval equal to n steps up to rounding at n steps, not n + 1.
         n = max(1, math.ceil(elapsed / self.step_s - 1e-9))
-        self.q, self.qd = hold_and_integrate(self.model, self.q, self.qd, self.torque_nm,
-                                             elapsed, n)
+        try:
+            self.q, self.qd = hold_and_integrate(self.model, self.q, self.qd, self.torque_nm,
+                                                 elapsed, n)
+        except (ValueError, OverflowError) as exc:  # cos(inf): "math domain error"
+            raise DivergedError(Divergence(t_s, f"integration ({exc})", math.nan, math.inf),
+                                "the simulated arm") from exc
+        diverged = check_arm_state(t_s, self.q, self.qd, self.torque_nm)
+        if diverged is not None:
+            raise DivergedError(diverged, "the simulated arm")
