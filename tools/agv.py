@@ -21,6 +21,8 @@ from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
+from rtloop.tools.numbers import integer, numbers, positive
+
 HELP = "AGV encoded guide-path: design/print a code track, decode head samples"
 
 # action name -> "module" or "module:attribute"; the target defines HELP,
@@ -40,15 +42,19 @@ def _resolve(target: str) -> Any:
 
 def _track_arguments(p: argparse.ArgumentParser) -> None:
     group = p.add_mutually_exclusive_group(required=True)
-    group.add_argument("--length-m", type=float, help="track length in metres (one segment)")
-    group.add_argument("--segments-m", help="comma-separated segment lengths in metres")
-    p.add_argument("--q-m", type=float, required=True, help="quantization step (cell length), m")
+    group.add_argument("--length-m", type=positive("L", "m", 1e6),
+                       help="track length in metres (one segment)")
+    group.add_argument("--segments-m", type=numbers(positive("L", "m", 1e6)),
+                       help="comma-separated segment lengths in metres")
+    p.add_argument("--q-m", type=positive("Q", "m", 10.0), required=True,
+                   help="quantization step (cell length), m")
     p.add_argument("--poly", default="table",
                    help="'table' (default), 'best' (ranked by window distance) or taps '20,17'")
     p.add_argument("--closed", action="store_true", help="closed loop (one segment, even cells)")
-    p.add_argument("--look-ahead", type=int, default=None,
+    p.add_argument("--look-ahead", type=integer("K", "cells", 0, 1024), default=None,
                    help="decoder look-ahead k recorded in the manifest (default n)")
-    p.add_argument("--tile-length-m", type=float, default=0.25, help="artwork tile length, m")
+    p.add_argument("--tile-length-m", type=positive("L", "m", 100.0), default=0.25,
+                   help="artwork tile length, m")
     p.add_argument("--out", type=Path, required=True, help="output directory")
 
 
@@ -58,8 +64,7 @@ def _track_run(args: argparse.Namespace) -> int:
     from rtloop.agv.lfsr import parse_taps
     from rtloop.agv.manifest import write_manifest
 
-    lengths = ([args.length_m] if args.length_m is not None
-               else [_float("--segments-m", v) for v in args.segments_m.split(",")])
+    lengths = [args.length_m] if args.length_m is not None else list(args.segments_m)
     poly = args.poly if args.poly in ("table", "best") else parse_taps(args.poly)
     style = ArtworkStyle(tile_length_m=args.tile_length_m)
     k = args.look_ahead
@@ -81,7 +86,8 @@ def _decode_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--samples", type=Path, required=True,
                    help="CSV with header sync,code[,direction]")
     p.add_argument("--direction", default=None, help="+1, -1 or 'column' (default: column)")
-    p.add_argument("--look-ahead", type=int, default=None, help="k (default: the manifest's)")
+    p.add_argument("--look-ahead", type=integer("K", "cells", 0, 1024), default=None,
+                   help="k (default: the manifest's)")
     p.add_argument("--out", type=Path, default=None, help="output CSV (default stdout)")
 
 
@@ -106,13 +112,6 @@ def _decode_run(args: argparse.Namespace) -> int:
     else:
         args.out.write_text(text)
     return 0
-
-
-def _float(name: str, text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise ValueError(f"{name}: {text!r} is not a number of metres") from None
 
 
 TRACK = SimpleNamespace(

@@ -22,6 +22,7 @@ from rtloop.control.casestudy import (DEFAULT_CONTROLLERS, SCENARIOS, config_sum
                                run_scenario)
 from rtloop.control.config import load_config
 from rtloop.control.factory import REGULATORS
+from rtloop.tools.numbers import positive
 from rtloop.tools.progress import Progress
 
 HELP = "reproduce the paper's case study (Section VI, Figs. 1-4) with figures and metrics"
@@ -29,7 +30,7 @@ HELP = "reproduce the paper's case study (Section VI, Figs. 1-4) with figures an
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, type=Path, help="output directory")
-    p.add_argument("--duration", type=float, default=20.0, metavar="S",
+    p.add_argument("--duration", type=positive("S", "s", 1e5), default=20.0, metavar="S",
                    help="simulated seconds per run (default 20)")
     p.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS),
                    help=f"comma-separated, from {sorted(REGULATORS)} (default pd,pid,pid_g,apd)")

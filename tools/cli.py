@@ -13,6 +13,8 @@ import sys
 import traceback
 from collections.abc import Sequence
 
+from rtloop.tools.numbers import OneLineParser
+
 # name -> module; add a line here to add a subcommand.
 SUBCOMMANDS: dict[str, str] = {
     "agv": "rtloop.tools.agv",
@@ -30,7 +32,7 @@ EXIT_USAGE = 2
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="rtloop",
         description="Real-time controller with a HAL: Tomei's adaptive PD and Petriu's AGV.",
     )

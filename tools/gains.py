@@ -18,6 +18,7 @@ import json
 
 from rtloop.control.config import load_config
 from rtloop.control.stability import check_conditions
+from rtloop.tools.numbers import positive
 
 HELP = "check Theorems 2-5 (eqs. 7, 21, 30) for the configured robot and gains"
 
@@ -25,13 +26,12 @@ HELP = "check Theorems 2-5 (eqs. 7, 21, 30) for the configured robot and gains"
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", help="TOML configuration (default: the paper's arm)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
-    p.add_argument("--max-desired-speed", type=float, default=1.0, metavar="RAD_S",
+    p.add_argument("--max-desired-speed", type=positive("RAD_S", "rad/s", 1e4), default=1.0,
+                   metavar="RAD_S",
                    help="M >= ||qd_d(t)|| for eq. (30) (default 1.0 rad/s)")
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.max_desired_speed > 0:
-        raise ValueError(f"--max-desired-speed {args.max_desired_speed}: must be > 0 rad/s")
     config = load_config(args.config)
     report = check_conditions(config, max_desired_speed_rad_s=args.max_desired_speed)
     if args.json:
