@@ -19,7 +19,7 @@ import numpy as np
 from rtloop.control.config import Config
 from rtloop.control.factory import make_regulator
 from rtloop.control.simulate import SimResult, simulate
-from rtloop.control.tomei3 import end_effector_error_m
+from rtloop.control.tomei3 import end_effector_distance_m, end_effector_error_m
 from rtloop.control.robot import Vector
 
 ERROR_TIMES_S = (1, 2, 5, 10, 20)
@@ -70,15 +70,8 @@ def initial_offset_rad(setpoint_rad: Vector, error_mm: float,
 def error_mm(result: SimResult, setpoint_rad: Vector,
              link_lengths_m: tuple[float, float] = (0.5, 0.5)) -> np.ndarray:
     """End-effector distance to the set point, mm, at every sample (vectorised kinematics)."""
-    l2, l3 = link_lengths_m
-
-    def fk(q: np.ndarray) -> np.ndarray:
-        reach = l2 * np.cos(q[..., 1]) + l3 * np.cos(q[..., 1] + q[..., 2])
-        return np.stack([np.cos(q[..., 0]) * reach, np.sin(q[..., 0]) * reach,
-                         l2 * np.sin(q[..., 1]) + l3 * np.sin(q[..., 1] + q[..., 2])], axis=-1)
-
-    dist: np.ndarray = np.linalg.norm(fk(result.q_rad) - fk(np.asarray(setpoint_rad)), axis=-1)
-    return 1000.0 * dist
+    mm: np.ndarray = 1000.0 * end_effector_distance_m(result.q_rad, setpoint_rad, link_lengths_m)
+    return mm
 
 
 def settling_time_s(t: np.ndarray, err: np.ndarray, threshold: float) -> float | None:

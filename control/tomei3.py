@@ -18,6 +18,9 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
+import numpy.typing as npt
+
 from rtloop.control.robot import Matrix, RobotModel, Vector
 
 # Table I, payload 0 kg and 5 kg (a1..a8).
@@ -197,22 +200,47 @@ def _payload_affine_gravity(b: Vector, q: Vector) -> Vector:
     return (0.0, b[0] * c2 + b[1] * c23, b[1] * c23)
 
 
-def end_effector_position(q: Vector, link_lengths_m: tuple[float, float] = (0.5, 0.5)) -> Vector:
-    """Forward kinematics of the anthropomorphic arm, metres.
+def end_effector_position(q: npt.ArrayLike,
+                          link_lengths_m: tuple[float, float] = (0.5, 0.5)) -> np.ndarray:
+    """Forward kinematics of the anthropomorphic arm, metres: the one copy in the package.
 
     x = cos q1 (l2 cos q2 + l3 cos(q2 + q3)), y = sin q1 (...), z = l2 sin q2 + l3 sin(q2 + q3).
+
+    Args:
+        q: joint angles, rad: one joint vector (a tuple of three) or an array of shape (..., 3)
+            (a recorded run); the kinematics is evaluated along the last axis.
+        link_lengths_m: (l2, l3), the upper arm and the forearm, m (the robot configuration).
+
+    Returns:
+        The end-effector positions (x, y, z), shape (..., 3); unpack a single one as
+        ``x, y, z = end_effector_position(q)``.
+
+    Raises:
+        ValueError: the last axis of ``q`` does not hold three joint angles.
     """
+    x = np.asarray(q, dtype=float)
+    if x.shape[-1:] != (3,):
+        raise ValueError(f"q: shape {x.shape}: expected three joint angles along the last axis, "
+                         "shape (..., 3)")
     l2, l3 = link_lengths_m
-    reach = l2 * math.cos(q[1]) + l3 * math.cos(q[1] + q[2])
-    return (
-        math.cos(q[0]) * reach,
-        math.sin(q[0]) * reach,
-        l2 * math.sin(q[1]) + l3 * math.sin(q[1] + q[2]),
-    )
+    q2, q23 = x[..., 1], x[..., 1] + x[..., 2]
+    reach = l2 * np.cos(q2) + l3 * np.cos(q23)
+    return np.stack([np.cos(x[..., 0]) * reach, np.sin(x[..., 0]) * reach,
+                     l2 * np.sin(q2) + l3 * np.sin(q23)], axis=-1)
+
+
+def end_effector_distance_m(q: npt.ArrayLike, q0: npt.ArrayLike,
+                            link_lengths_m: tuple[float, float] = (0.5, 0.5)) -> np.ndarray:
+    """Cartesian distance between the end effector at q and at q0, metres, shape (...).
+
+    ``q`` and ``q0`` broadcast: a recorded run of shape (n, 3) against one set point.
+    """
+    d: np.ndarray = np.linalg.norm(end_effector_position(q, link_lengths_m)
+                                   - end_effector_position(q0, link_lengths_m), axis=-1)
+    return d
 
 
 def end_effector_error_m(q: Vector, q0: Vector,
                          link_lengths_m: tuple[float, float] = (0.5, 0.5)) -> float:
     """Cartesian distance between the end effector at q and at the set point q0, metres."""
-    return math.dist(end_effector_position(q, link_lengths_m),
-                     end_effector_position(q0, link_lengths_m))
+    return float(end_effector_distance_m(q, q0, link_lengths_m))

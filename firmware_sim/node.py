@@ -30,6 +30,7 @@ import numpy as np
 
 from rtloop.firmware_sim.device import Device, Frame, FramePort
 from rtloop.firmware_sim.faults import FaultInjector, FaultSpec
+from rtloop.timebase import percentiles, wait_until
 
 MAX_DRAIN = 64          # frames taken per paced period, so a flood cannot stall the loop
 TIMING_SAMPLES = 1 << 18
@@ -71,11 +72,11 @@ class Percentiles:
 
     @classmethod
     def of(cls, samples_s: np.ndarray) -> Percentiles | None:
-        if samples_s.size == 0:
+        """The distribution of ``samples_s`` (s) in us, by ``rtloop.timebase.percentiles``."""
+        d = percentiles(samples_s * 1e6)
+        if d is None:
             return None
-        us = samples_s * 1e6
-        p50, p99, p999 = np.percentile(us, [50, 99, 99.9])
-        return cls(int(us.size), float(p50), float(p99), float(p999), float(us.max()))
+        return cls(d.n, d.p50, d.p99, d.p999, d.max)
 
     def __str__(self) -> str:
         return (f"n={self.n} p50={self.p50_us:.1f} p99={self.p99_us:.1f} "
@@ -183,13 +184,7 @@ class FirmwareNode:
                 deadline = start + k * h
 
     def _sleep_until(self, deadline: float) -> float:
-        clock, spin = self.clock, self.settings.spin_s
-        now = clock()
-        if deadline - now > spin:
-            time.sleep(deadline - now - spin)
-        while (now := clock()) < deadline:
-            pass
-        return now
+        return wait_until(deadline, self.settings.spin_s, self.clock)
 
     def _receive(self, dev: Device, now: float) -> bool:
         """Drain the port into the device; True if a fresh cyclic command arrived."""

@@ -16,6 +16,7 @@ import numpy as np
 
 from rtloop.control.casestudy import SETTLING_THRESHOLDS_MM, settling_time_s
 from rtloop.control.factory import payload_estimate_kg
+from rtloop.control.tomei3 import end_effector_distance_m
 from rtloop.control.types import JointMeasurement, TorqueCommand
 from rtloop.hal.records import Command, Measurement
 
@@ -63,16 +64,8 @@ class ArmAdapter:
 
     def derive(self, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         q = arrays["q_rad"]
-        l2, l3 = self.link_lengths_m
-
-        def fk(x: np.ndarray) -> np.ndarray:
-            reach = l2 * np.cos(x[..., 1]) + l3 * np.cos(x[..., 1] + x[..., 2])
-            return np.stack([np.cos(x[..., 0]) * reach, np.sin(x[..., 0]) * reach,
-                             l2 * np.sin(x[..., 1]) + l3 * np.sin(x[..., 1] + x[..., 2])],
-                            axis=-1)
-
         q0 = np.asarray(self.setpoint_rad)
-        return {"error_mm": 1000.0 * np.linalg.norm(fk(q) - fk(q0), axis=-1),
+        return {"error_mm": 1000.0 * end_effector_distance_m(q, q0, self.link_lengths_m),
                 "joint_error_rad": q - q0}
 
     def summary(self, arrays: dict[str, np.ndarray]) -> dict[str, Any]:

@@ -4,13 +4,16 @@ Both give ``now()`` in seconds and ``sleep_until(deadline_s)`` to an absolute de
 The stepped clock jumps to the deadline at once, so a run goes as fast as the CPU allows
 and every cycle is exactly on time; the paced clock sleeps on ``time.monotonic`` and spins
 for the last ``spin_s`` before the deadline (the wake-up of ``time.sleep`` is late by the
-kernel's timer slack and scheduling latency; the spin absorbs that).
+kernel's timer slack and scheduling latency; the spin absorbs that). The wait itself is
+``rtloop.timebase.wait_until``, shared with the simulated firmware's loop.
 """
 
 from __future__ import annotations
 
 import time
 from typing import Protocol
+
+from rtloop.timebase import wait_until
 
 
 class Clock(Protocol):
@@ -54,9 +57,4 @@ class PacedClock:
         return time.monotonic()
 
     def sleep_until(self, deadline_s: float) -> None:
-        now = time.monotonic
-        remaining = deadline_s - now() - self.spin_s
-        if remaining > 0.0:
-            time.sleep(remaining)
-        while now() < deadline_s:
-            pass
+        wait_until(deadline_s, self.spin_s)

@@ -1,4 +1,7 @@
-"""Loop-timing statistics from the recorded arrays: lateness, phase durations, misses."""
+"""Loop-timing statistics from the recorded arrays: lateness, phase durations, misses.
+
+The percentiles are ``rtloop.timebase.percentiles``, the same as the firmware node reports.
+"""
 
 from __future__ import annotations
 
@@ -6,17 +9,19 @@ from typing import Any
 
 import numpy as np
 
-PERCENTILES = (("p50", 50.0), ("p99", 99.0), ("p99.9", 99.9))
+from rtloop.timebase import PERCENTILE_POINTS, percentiles
+
+#: the keys of every ``*_us`` entry of the report (its JSON format)
+KEYS = ("p50", "p99", "p99.9", "mean", "max")
+#: the percentile names and points (kept for callers of the earlier spelling)
+PERCENTILES = tuple(zip(KEYS[:3], PERCENTILE_POINTS))
 
 
 def _us(a: np.ndarray) -> dict[str, float | None]:
-    if len(a) == 0:
-        return {name: None for name, _ in PERCENTILES} | {"mean": None, "max": None}
-    out: dict[str, float | None] = {name: float(np.percentile(a, q)) * 1e6
-                                    for name, q in PERCENTILES}
-    out["mean"] = float(np.mean(a)) * 1e6
-    out["max"] = float(np.max(a)) * 1e6
-    return out
+    d = percentiles(a)
+    if d is None:
+        return dict.fromkeys(KEYS)
+    return dict(zip(KEYS, (v * 1e6 for v in (d.p50, d.p99, d.p999, d.mean, d.max))))
 
 
 def timing_stats(arrays: dict[str, np.ndarray], overruns: int, skipped_deadlines: int,

@@ -9,6 +9,9 @@ from Python, not from the design. The rules (docs/architecture.md, "Who may impo
 - ``firmware_sim`` (the device side) imports nothing of ``hal`` but ``hal.wire``, so the
   in-process ``sim://`` backends may use its plants without a cycle; only ``tools`` may import
   ``tools``; ``hal.wire`` imports nothing else of ``hal``;
+- the modules of the top package itself (``rtloop/*.py``, e.g. ``rtloop.timebase``, the wait
+  and the percentiles both sides of the bus share) import the standard library and numpy only,
+  and nothing of rtloop, so that any module may import them;
 - python-can is imported by ``hal.can_link`` and ``firmware_sim.bus`` only, pyserial by
   ``hal.can_link`` and the keyboard console only, cantools by the DBC generator only.
 
@@ -31,19 +34,25 @@ ONLY_IN = {  # third-party module -> the only modules that may import it
     "serial": {"rtloop.hal.can_link", "rtloop.firmware_sim.agv_keyboard"},
     "cantools": {"rtloop.hal.wire.generate"},
 }
+SHARED_HELPER_MAY_USE = set(sys.stdlib_module_names) | {"numpy", "__future__"}
 
 
 def module_name(path: Path) -> str:
     parts = list(path.relative_to(ROOT).with_suffix("").parts)
     if parts[-1] == "__init__":
         parts.pop()
-    return "rtloop." + ".".join(parts)
+    if parts[:1] == ["rtloop"]:  # the top package's own folder: rtloop/timebase.py
+        parts.pop(0)
+    return ".".join(["rtloop", *parts])
 
 
 def source_modules() -> dict[str, Path]:
     found = {}
     for package in PACKAGES:
         for path in (ROOT / package).rglob("*.py"):
+            found[module_name(path)] = path
+    for path in (ROOT / "rtloop").glob("*.py"):
+        if path.name != "__init__.py":  # the package's own set-up, not a shared helper
             found[module_name(path)] = path
     return found
 
@@ -84,6 +93,7 @@ def test_every_source_folder_is_seen() -> None:
     assert len(modules) > 100
     for package in PACKAGES:
         assert f"rtloop.{package}" in modules
+    assert "rtloop.timebase" in modules
 
 
 def test_no_import_cycle_anywhere() -> None:
@@ -132,6 +142,9 @@ def _layer_violations() -> list[str]:
         for t in targets:
             root = t.split(".")[0]
             inner = t.split(".")[1] if root == "rtloop" and t.count(".") >= 1 else None
+            if layer not in PACKAGES and (root == "rtloop" or root not in SHARED_HELPER_MAY_USE):
+                bad.append(f"{name} (a shared helper) imports {t}: only the standard library "
+                           "and numpy")
             if root in ONLY_IN and name not in ONLY_IN[root]:
                 bad.append(f"{name} imports {root} (only {sorted(ONLY_IN[root])} may)")
             if layer in ("control", "agv"):
@@ -171,6 +184,20 @@ def test_the_rule_checker_sees_a_violation(tmp_path: Path) -> None:
         bad.unlink()
     assert any("_bad_import_probe (pure) imports rtloop.hal.loop" in b for b in found)
     assert any("_bad_import_probe imports can" in b for b in found)
+
+
+def test_the_rule_checker_sees_a_shared_helper_importing_rtloop() -> None:
+    """The top package's helpers stay importable by everyone: importing hal is reported."""
+    bad = ROOT / "rtloop" / "_bad_helper_probe.py"
+    bad.write_text("import numpy\nimport os\nfrom rtloop.hal import clock\nimport can\n")
+    try:
+        found = _layer_violations()
+    finally:
+        bad.unlink()
+    probe = [b for b in found if b.startswith("rtloop._bad_helper_probe")]
+    assert any("imports rtloop.hal.clock: only the standard library" in b for b in probe)
+    assert any("imports can: only the standard library" in b for b in probe)
+    assert not any("imports numpy" in b or "imports os" in b for b in probe)
 
 
 def _loaded_after(code: str) -> list[str]:
