@@ -17,13 +17,14 @@ from pathlib import Path
 
 import pytest
 
-from rtloop.hal.wire.busload import AGV_BUS, ARM_BUS, BusConfig, BusLoad, bus_load, frame_bits
+from rtloop.hal.wire.busload import (AGV_BUS, ARM_BUS, BUDGET_FRACTION, BusConfig, BusLoad,
+                                     bus_load, frame_bits)
 from rtloop.hal.wire.layout import BITRATE_BPS, FRAMES
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ("README.md", *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "docs").glob("*.md")))
 ARM, AGV = bus_load(ARM_BUS), bus_load(AGV_BUS)
-BUDGET_PERCENT = "60"  # the design's average-load budget (tests/hal/wire/test_wire_busload.py)
+BUDGET_PERCENT = f"{100 * BUDGET_FRACTION:.0f}"
 PCT = r"(\d+\.\d+) ?%"
 
 

@@ -24,6 +24,10 @@ from dataclasses import dataclass
 
 from rtloop.hal.wire.layout import BITRATE_BPS, FRAMES
 
+#: the design's ceiling on the average load of each bus (docs/wire-protocol.md, "Bus budget"):
+#: the rest is headroom for error frames and retransmissions, which classic CAN does in hardware
+BUDGET_FRACTION = 0.60
+
 
 def frame_bits(length: int) -> int:
     """Worst-case stuffed bits of a standard data frame with ``length`` bytes, with IFS."""
