@@ -16,6 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from rtloop.agv.kinematics import body_motion
+
 
 @dataclass(frozen=True, slots=True)
 class OdoPose:
@@ -47,8 +49,8 @@ class Odometry:
         dl = (left_rad - self._last[0]) * self.r
         dr = (right_rad - self._last[1]) * self.r
         self._last = (left_rad, right_rad)
-        ds = 0.5 * (dl + dr)
-        dth = (dr - dl) / self.b + self.curvature_bias_1_m * ds
+        ds, dth_wheels = body_motion(dl, dr, self.b)
+        dth = dth_wheels + self.curvature_bias_1_m * ds
         mid = self.heading + 0.5 * dth
         self.x += ds * math.cos(mid)
         self.y += ds * math.sin(mid)
