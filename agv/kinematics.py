@@ -33,7 +33,8 @@ def wheel_rates(v_m_s: float, omega_rad_s: float, wheel_radius_m: float,
 class SpeedRamp:
     """The commanded forward speed, moved toward each target by at most ``accel * dt``.
 
-    A zero target is reached exactly (snapped once within one step of it), so "the
+    A zero target is reached exactly: a value left within ``accel * dt`` of zero by a
+    step toward 0 is set to 0 (so that step moves it by up to ``2 accel dt``), and "the
     command is zero" can be tested with ``==``.
     """
 

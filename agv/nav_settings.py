@@ -46,22 +46,22 @@ class NavigatorSettings:
     """Speeds, manoeuvre geometry and thresholds of ``agv.navigator.Navigator``."""
 
     # ---- speeds and accelerations ---------------------------------------------------
-    # FOLLOW's top speed: two thirds of the wheel speed limit, leaving the outer wheel
-    # the headroom the guide tracker's turn rate needs on the arcs.
+    # FOLLOW's top speed: two thirds of the wheel speed limit, leaving 0.2 m/s at each
+    # wheel for the guide tracker's turn rate (1 rad/s at the 0.4 m wheelbase).
     cruise_m_s: float = 0.4
     # ACQUIRE (no position yet, so no braking profile protects it): slower than cruise;
     # a lock arrives within n + k cells anyway.
     acquire_m_s: float = 0.25
     # AVOID's drive legs: odometry only, so slower than cruise.
     detour_m_s: float = 0.3
-    # SEEK toward the path: the first head to see the tape must stop the vehicle within
-    # ALIGN's window (0.1 m/s covers 1 mm per 10 ms control period).
+    # SEEK toward the path: 1 mm per 10 ms control period; slowing to align_m_s then
+    # takes under 8 mm, inside the 26 mm (tape + spot) of the crossing ALIGN measures.
     seek_m_s: float = 0.1
     # ALIGN's creep across the tape and back: 0.3 mm per period, a twentieth of the spot,
     # so the entry and exit travel of each head are fitted to a fraction of a millimetre.
     align_m_s: float = 0.03
     # The slowest FOLLOW speed (final approach, or not LOCKED): still 0.2 mm per period,
-    # well above the encoder quantum, so the code edges keep coming.
+    # 2.6 encoder counts (77 um each), so odometry and the code edges keep coming.
     creep_m_s: float = 0.02
     # FOLLOW's braking profile v = sqrt(2 a |D - P|): half the wheels' 0.8 m/s^2, so the
     # profile stays inside what the drives can follow.
@@ -90,8 +90,8 @@ class NavigatorSettings:
     # reckoning may gather (a few percent of the distance, wheel errors up to 2.5 %).
     seek_drift_per_m: float = 0.1
     # A destination less than this in front of the obstacle's near surface (less the
-    # body radius) is unreachable: stopping there would touch it. 5 cm, the odometric
-    # error of the approach at a 1 % wheel error over 5 m.
+    # body radius) is unreachable: stopping there would touch it. 5 cm of margin for the
+    # spread of the braking distance and of the range reading.
     obstacle_clearance_m: float = 0.05
 
     # ---- the start and the track ends -----------------------------------------------
@@ -106,9 +106,10 @@ class NavigatorSettings:
 
     # ---- following and acquiring ----------------------------------------------------
     # Both guide heads off the tape for this travel: the path is lost (ABORT). At the
-    # tracker's largest heading estimate (0.35 rad) 5 cm of travel moves the bar 17 mm
-    # sideways, the whole band (tape half-width + guide-head offset) in which it could
-    # still find the tape again.
+    # tracker's largest heading estimate (0.35 rad) 5 cm of travel moves the bar another
+    # 17 mm sideways, as far again as the band in which a guide head still sees the tape
+    # (tape half-width + guide-head offset = 17 mm): the heads are then over the code or
+    # sync track.
     guide_lost_m: float = 0.05
     # ACQUIRE gives up after ``acquire_reads * (n + k)`` cells of guide-path plus
     # ``acquire_margin_m``: a lock needs n + k clean cells, four windows let three noisy
@@ -124,7 +125,8 @@ class NavigatorSettings:
     # The vehicle is at rest when its odometric speed is below this: below one encoder
     # count per control period (77 um / 10 ms = 7.7 mm/s), i.e. no count changed.
     rest_speed_m_s: float = 1e-3
-    # ... for this long: 20 control periods, longer than the drives' settling.
+    # ... for this long: 20 control periods, so a vehicle still rolling at more than
+    # 0.4 mm/s (slip after braking) moves an encoder count and restarts the wait.
     rest_time_s: float = 0.2
     # Stopped farther than ``reapproach_cells`` q from D (slip during braking): drive
     # back, at most this many times; then the mission ends where it stands.

@@ -81,3 +81,13 @@ def test_settings_that_do_not_fit_the_vehicle_are_refused_by_the_navigator(
     path = build_path("stadium" if closed else "line", 4.0, closed, 0.5)
     with pytest.raises(ValueError, match=match):
         navigator.Navigator(track, path, VehicleConfig(), NavigatorSettings(**kw))
+
+
+def test_docs_list_every_setting_with_its_default() -> None:
+    from pathlib import Path
+
+    doc = (Path(__file__).parents[2] / "docs" / "agv-vehicle.md").read_text()
+    for f in dataclasses.fields(NavigatorSettings):
+        row = next((ln for ln in doc.splitlines() if ln.startswith(f"| `{f.name}` |")), None)
+        assert row is not None, f"docs/agv-vehicle.md lists no row for {f.name}"
+        assert float(row.split("|")[2]) == f.default, row
