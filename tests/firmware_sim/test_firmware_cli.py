@@ -40,7 +40,9 @@ def test_usage_errors_from_argparse(argv: list[str], capsys: pytest.CaptureFixtu
     with pytest.raises(SystemExit) as exc:
         main(["firmware", *argv])
     assert exc.value.code == 2
-    assert "usage: rtloop firmware" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("rtloop firmware: error: ")
+    assert "(see rtloop firmware --help)" in err
 
 
 def test_duration_run_exits_0_with_report(capsys: pytest.CaptureFixture[str]) -> None:
