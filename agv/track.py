@@ -216,9 +216,3 @@ class Track:
         u = x_m / self.q_m
         return math.floor(u + 0.5) % 2, self.code_level(math.floor(u))
 
-
-def load_manifest(path: str) -> Track:
-    """Load a Track from a manifest file (see agv.manifest)."""
-    from rtloop.agv.manifest import load_manifest as _load
-
-    return _load(path)

@@ -15,14 +15,11 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from rtloop.control.errors import ConfigError as ConfigError  # re-exported: its old home
 from rtloop.control.tomei3 import ArmParameters, Tomei3
 from rtloop.control.types import TorqueLimiter
 
 DEFAULT_CONFIG = "tomei3.toml"
-
-
-class ConfigError(ValueError):
-    """A configuration file is malformed or a value is out of range."""
 
 
 @dataclass(frozen=True)

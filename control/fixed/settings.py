@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Any
 
-from rtloop.control.config import ConfigError
+from rtloop.control.errors import ConfigError
 
 
 class FixedConfigError(ConfigError):

@@ -9,7 +9,7 @@ import pytest
 from agv_strategies import sample_walk
 
 from rtloop.agv.samples import SampleFormatError, parse_samples
-from rtloop.agv.track import load_manifest
+from rtloop.agv.manifest import load_manifest
 from rtloop.tools.cli import main
 
 

@@ -16,8 +16,8 @@ from hypothesis import strategies as st
 from rtloop.agv.artwork import ArtworkStyle, all_tiles
 from rtloop.agv.layout import build_track, cells_for_length
 from rtloop.agv.lfsr import Lfsr, windows
-from rtloop.agv.manifest import from_manifest, to_manifest, write_manifest
-from rtloop.agv.track import NOT_ON_TRACK, Segment, Track, load_manifest
+from rtloop.agv.manifest import from_manifest, load_manifest, to_manifest, write_manifest
+from rtloop.agv.track import NOT_ON_TRACK, Segment, Track
 
 
 @pytest.mark.parametrize("n", range(2, 13))
