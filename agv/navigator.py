@@ -38,7 +38,8 @@ from rtloop.agv.odometry import Odometry, wrap_angle
 from rtloop.agv.path import GuidePath
 from rtloop.agv.position import AbsolutePosition
 from rtloop.agv.track import Track
-from rtloop.agv.vehicle import HeadSample, VehicleConfig
+from rtloop.agv.heads import HeadSample
+from rtloop.agv.vehicle import VehicleConfig
 
 
 class NavState(enum.Enum):

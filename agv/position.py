@@ -14,10 +14,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from rtloop.agv.decoder import DecoderState, DecoderStatus, SerialDecoder
+from rtloop.agv.heads import HeadSample, edge_delta
 from rtloop.agv.track import Track
-from rtloop.agv.vehicle import HeadLayout, HeadSample
-
-EDGE_MODULO = 256
+from rtloop.agv.vehicle import HeadLayout
 
 
 class AbsolutePosition:
@@ -69,7 +68,7 @@ class AbsolutePosition:
         if self._last_edges is None:
             self._last_edges = edges
             return
-        delta = (edges - self._last_edges) % EDGE_MODULO
+        delta = edge_delta(self._last_edges, edges)
         self._last_edges = edges
         if delta == 0:
             return

@@ -191,7 +191,8 @@ class Track:
     def locate(self, cell: int) -> Location:
         """Map a track cell to (segment, offset, metres to the cell centre)."""
         if not 0 <= cell < self.cells:
-            raise ValueError(f"cell {cell} is outside the track; valid cells are 0..{self.cells - 1}")
+            raise ValueError(f"cell {cell} is outside the track; valid cells are "
+                             f"0..{self.cells - 1}")
         for i, seg in enumerate(self.segments):
             if cell < seg.first_cell + seg.cells:
                 off = cell - seg.first_cell

@@ -17,23 +17,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
+
+# HeadSample's home is agv.heads; kept importable here (deprecated spelling, use agv.heads).
+from rtloop.agv.heads import HeadSample as HeadSample  # noqa: F401
 
 ROLES = ("guide_right", "guide_left", "code", "sync")
-
-
-class HeadSample(NamedTuple):
-    """One head as the drive reports it (mirrors hal.wire.HeadReading).
-
-    ``code_latched`` is this head's code level sampled at the last sync edge of its
-    partner head; ``sync_edges`` counts this head's own sync edges (mod 256).
-    """
-
-    guide: int
-    code: int
-    sync: int
-    code_latched: int
-    sync_edges: int
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,6 @@ from rtloop.hal.wire import (
     READING_HEADS_ID,
     WHEEL_CMD_ID,
     WHEEL_ODOMETRY_ID,
-    HeadReading,
     encode_range_sensor,
     encode_reading_heads,
     encode_wheel_odometry,
@@ -60,33 +59,34 @@ class AgvDevice(DriveDevice):
     rx_ids = frozenset({WHEEL_CMD_ID, CONTROL_ID, HOST_HEARTBEAT_ID})
 
     def __init__(self, spec: MissionSpec, drive: DriveSettings, period_s: float,
-                 start_s: float) -> None:
+                 start_s: float, speed_limit_m_s: tuple[float, float] | None = None) -> None:
+        """``speed_limit_m_s``: the wheel drive's clamp |v| <= limit per wheel (left, right),
+        m/s; default the vehicle's ``max_wheel_speed_m_s`` for both."""
         if not (math.isfinite(period_s) and period_s > 0.0):
             raise ValueError(f"period_s = {period_s!r}: expected a period > 0 s")
         self.spec = spec
         self.period_s = period_s
         vmax = spec.vehicle.max_wheel_speed_m_s
-        self.drive = DriveUnit(drive, start_s, AGV_PROFILE, limits=(vmax, vmax))
+        self.speed_limit_m_s = (vmax, vmax) if speed_limit_m_s is None else speed_limit_m_s
+        self.drive = DriveUnit(drive, start_s, AGV_PROFILE, limits=self.speed_limit_m_s)
         self.plant = build_plant(spec)
         self._tx = TxCounters()
         self.steps = 0
 
     def step(self, dt_s: float, now_s: float) -> None:
         base = self.plant.base
-        left, right = self.drive.outputs(now_s)   # zero unless ACTIVE and fed
+        left, right = self.drive.wheel_speeds_m_s(now_s)   # zero unless ACTIVE and fed
         base.set_surface_speeds(left, right)
         self.plant.advance(dt_s, max(1, math.ceil(dt_s / SUBSTEP_S - 1e-9)))
         self.steps += 1
 
     def cyclic_frames(self) -> list[Frame]:
         sample = self.plant.sense()
-        heads = [HeadReading(bool(h.guide), bool(h.code), bool(h.sync), bool(h.code_latched),
-                             h.sync_edges) for h in sample.heads]
         left, right = self.plant.base.encoder_ticks()
         rng = sample.range_m
         distance = min(rng, _RANGE_MAX_M) if rng >= 0.0 else None  # NaN: no reading
         tx = self._tx.take
-        return [(READING_HEADS_ID, encode_reading_heads(heads, tx(READING_HEADS_ID))),
+        return [(READING_HEADS_ID, encode_reading_heads(sample.heads, tx(READING_HEADS_ID))),
                 (WHEEL_ODOMETRY_ID, encode_wheel_odometry(wrap_ticks(left), wrap_ticks(right),
                                                           tx(WHEEL_ODOMETRY_ID))),
                 (RANGE_SENSOR_ID, encode_range_sensor(distance, tx(RANGE_SENSOR_ID)))]

@@ -4,9 +4,11 @@ Each head is a light spot over the floor (agv_world.World.coverage gives its cov
 fraction of the guide-path, code and sync tracks). Per track the drive adds Gaussian
 noise (``noise_std``, seeded) to the fraction and thresholds it with hysteresis (level 1
 above ``on_fraction``, 0 below ``off_fraction``, unchanged between). At every change of
-head k's sync level the drive counts an edge for head k (mod 256) and latches the code
-level of head k's partner (the head mirrored across the bar) into the partner's
-``code_latched``: the sync head clocks the code head beside it, in either orientation.
+head k's sync level the drive counts an edge for head k (mod ``agv.heads.EDGE_MODULO``)
+and latches the code level of head k's partner (the head mirrored across the bar) into the
+partner's ``code_latched``: the sync head clocks the code head beside it, in either
+orientation. ``samples()`` returns ``agv.heads.HeadSample``s, the one type of a head sample
+from here to the navigator.
 """
 
 from __future__ import annotations
@@ -14,10 +16,9 @@ from __future__ import annotations
 import math
 import random
 
-from rtloop.agv.vehicle import HeadLayout, HeadSample
+from rtloop.agv.heads import EDGE_MODULO, HeadSample
+from rtloop.agv.vehicle import HeadLayout
 from rtloop.firmware_sim.agv_world import World
-
-EDGE_MODULO = 256
 
 
 class ReadingHeads:
@@ -70,5 +71,6 @@ class ReadingHeads:
             self._latched[p] = self._levels[p][1]
 
     def samples(self) -> tuple[HeadSample, ...]:
+        """The four heads now, as the drive reports them (and READING_HEADS carries them)."""
         return tuple(HeadSample(lv[0], lv[1], lv[2], self._latched[i], self._edges[i])
                      for i, lv in enumerate(self._levels))

@@ -11,7 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from rtloop.agv.vehicle import HeadSample, VehicleConfig
+from rtloop.agv.heads import HeadSample
+from rtloop.agv.vehicle import VehicleConfig
 from rtloop.firmware_sim.agv_heads import ReadingHeads
 from rtloop.firmware_sim.agv_vehicle import DiffDriveBase, OdometryErrors, Pose
 from rtloop.firmware_sim.agv_world import World

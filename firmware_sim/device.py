@@ -57,7 +57,7 @@ class Device(Protocol):
         ...
 
     def shutdown(self, now_s: float) -> list[Frame]:
-        """Outputs off (torque zero); returns the last frames to send."""
+        """Outputs off (zero torque, wheels stopped); returns the last frames to send."""
         ...
 
 

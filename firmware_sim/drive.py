@@ -3,8 +3,9 @@
 Pure logic, no bus and no clock: frames go in with :meth:`DriveUnit.on_frame`, timers run
 in :meth:`DriveUnit.tick`, and :meth:`DriveUnit.outputs` is what the power stage applies at
 a given time (joint torques for the arm, wheel surface speeds for the AGV). Which frames the
-unit speaks is its :class:`DriveProfile` (``ARM_PROFILE``, ``AGV_PROFILE``); ``ArmDrive`` is
-the unit with the arm's profile. States are the DBC ``NodeState`` table::
+unit speaks, what its outputs are and what their clamp is called is its :class:`DriveProfile`
+(``ARM_PROFILE``: three torques, ``torque_limit_nm``; ``AGV_PROFILE``: two wheel speeds,
+``speed_limit_m_s``); ``ArmDrive`` is the unit with the arm's profile. States are the DBC ``NodeState`` table::
 
     INIT --boot--> IDLE --ARM--> ARMED --ENABLE--> ACTIVE
     IDLE/ARMED/ACTIVE --DISABLE--> IDLE
@@ -16,9 +17,9 @@ WHEEL_CMD) that passes
 the E2E check *and* advances the alive counter (status INITIAL, OK or OK_SOME_LOST) feeds it.
 A repeated counter, a counter jump beyond ``max_delta_counter``, a bad CRC or length (a wrong
 data ID is a bad CRC), heartbeats, CONTROL frames and remote frames never feed it. If no
-fresh command arrives for ``watchdog_s``, the torque is zero from that instant
-(:meth:`torque_nm` checks the deadline itself) and the next :meth:`tick` latches FAULT with
-WATCHDOG_TIMEOUT. Outside ACTIVE the torque is zero and the holding brake is on.
+fresh command arrives for ``watchdog_s``, the outputs are zero from that instant
+(:meth:`outputs` checks the deadline itself) and the next :meth:`tick` latches FAULT with
+WATCHDOG_TIMEOUT. Outside ACTIVE the outputs are zero (and the arm's holding brake is on).
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ from rtloop.hal.wire import (
 )
 
 N_JOINTS = 3
+N_WHEELS = 2
 _HB = frame_spec("ARM_HEARTBEAT")
 _FAULT = frame_spec("ARM_FAULT")
 LATCHED = frozenset({NodeState.FAULT, NodeState.ESTOP})
@@ -56,11 +58,13 @@ MAX_EVENTS = 10_000
 
 @dataclass(frozen=True)
 class DriveSettings:
-    """Firmware parameters of the arm drive (thresholds belong to the drive, not the wire).
+    """Firmware parameters of a drive unit (thresholds belong to the drive, not the wire).
 
     Args:
-        watchdog_s: longest gap between fresh torque commands in ACTIVE, s (> 0).
-        torque_limit_nm: per-joint clamp |tau| <= limit (inf = only the wire range).
+        watchdog_s: longest gap between fresh commands in ACTIVE, s (> 0).
+        torque_limit_nm: the arm drive's per-joint clamp |tau| <= limit, N m, three joints
+            (inf = only the wire range). A wheel drive does not read it: its clamp,
+            ``speed_limit_m_s``, is given to the unit by its device (``AgvDevice``).
         max_delta_counter: largest command counter step still fresh (1 = no loss), 1..14.
         error_limit: E2E error score that latches CRC_ERROR / COUNTER_ERROR (+1 per bad
             command, -1 per fresh one, counted in ACTIVE only), >= 1.
@@ -101,7 +105,7 @@ class DriveSettings:
 
 @dataclass(frozen=True)
 class DriveProfile:
-    """The frames one drive unit speaks (all DBC names) and the size of its output.
+    """The frames one drive unit speaks (all DBC names) and what its outputs are.
 
     Args:
         node: DBC node (ARM_DRIVE, AGV_DRIVE): CONTROL target, heartbeat and fault frames.
@@ -109,6 +113,9 @@ class DriveProfile:
         decode: command payload -> the outputs it sets (SI: N m, m/s).
         n_outputs: number of outputs.
         output_max: wire range of one output; the clamp is never wider.
+        limit_name: the name of the per-output clamp, with its unit (``torque_limit_nm``,
+            ``speed_limit_m_s``): what error messages and settings call it.
+        unit: the outputs' unit (N m, m/s).
     """
 
     node: str
@@ -116,6 +123,8 @@ class DriveProfile:
     decode: Callable[[bytes], tuple[float, ...]]
     n_outputs: int
     output_max: float
+    limit_name: str
+    unit: str
 
     @property
     def target(self) -> ControlTarget:
@@ -141,9 +150,10 @@ def _wheel_speeds(data: bytes) -> tuple[float, ...]:
 
 ARM_PROFILE = DriveProfile("ARM_DRIVE", "TORQUE_CMD",
                            lambda data: decode_torque_command(data).torques_nm, N_JOINTS,
-                           TORQUE_MAX_NM)
-AGV_PROFILE = DriveProfile("AGV_DRIVE", "WHEEL_CMD", _wheel_speeds, 2,
-                           frame_spec("WHEEL_CMD").signal("LeftSpeed").maximum)
+                           TORQUE_MAX_NM, "torque_limit_nm", "N m")
+AGV_PROFILE = DriveProfile("AGV_DRIVE", "WHEEL_CMD", _wheel_speeds, N_WHEELS,
+                           frame_spec("WHEEL_CMD").signal("LeftSpeed").maximum,
+                           "speed_limit_m_s", "m/s")
 
 
 def _positive(name: str, value: float, unit: str) -> None:
@@ -174,27 +184,39 @@ class DriveCounts:
     controls_bad_e2e: int = 0
     host_heartbeats: int = 0
     watchdog_trips: int = 0
-    torque_limited: int = 0
+    outputs_limited: int = 0     # commands with at least one output clamped
     statuses: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def torque_limited(self) -> int:
+        """The arm's name for :attr:`outputs_limited` (kept for its readers)."""
+        return self.outputs_limited
 
 
 class DriveUnit:
     """State machine, watchdog and output clamp of one drive unit (arm by default).
 
     Args:
-        settings: thresholds and timers (``torque_limit_nm`` is the arm's clamp).
+        settings: thresholds and timers.
         start_s: node start time, s.
-        profile: the frames it speaks; ``ARM_PROFILE`` or ``AGV_PROFILE``.
-        limits: per-output clamp |u| <= limit; None = ``settings.torque_limit_nm`` (arm).
+        profile: the frames it speaks and its outputs; ``ARM_PROFILE`` or ``AGV_PROFILE``.
+        limits: per-output clamp |u| <= limit in the profile's unit, one per output (the
+            profile's ``limit_name``: ``torque_limit_nm``, ``speed_limit_m_s``); None = the
+            ``settings`` field of that name (the arm's ``torque_limit_nm``), else only the
+            wire range.
     """
 
     def __init__(self, settings: DriveSettings, start_s: float,
                  profile: DriveProfile = ARM_PROFILE,
                  limits: tuple[float, ...] | None = None) -> None:
-        lim = settings.torque_limit_nm if limits is None else limits
+        # the settings' field of the profile's limit name if it has one (the arm's
+        # torque_limit_nm), else only the wire range
+        lim: tuple[float, ...] = (limits if limits is not None
+                                  else getattr(settings, profile.limit_name, None)
+                                  or (math.inf,) * profile.n_outputs)
         if len(lim) != profile.n_outputs or not all(x > 0 for x in lim):
-            raise ValueError(f"limits = {lim!r}: expected {profile.n_outputs} limits > 0 for "
-                             f"{profile.node} (inf for none)")
+            raise ValueError(f"{profile.limit_name} = {lim!r}: expected {profile.n_outputs} "
+                             f"limits > 0 {profile.unit} for {profile.node} (inf for none)")
         self.profile = profile
         self._n = n = profile.n_outputs
         self._cmd_id = profile.command_id
@@ -204,8 +226,8 @@ class DriveUnit:
         self.fault: tuple[FaultCode, int] | None = None   # latched (code, channel)
         self.counts = DriveCounts()
         self.events: list[DriveEvent] = []
-        self.torque_limited: tuple[bool, ...] = (False,) * n
-        self._held_nm: tuple[float, ...] = (0.0,) * n
+        self.output_limited: tuple[bool, ...] = (False,) * n
+        self._held: tuple[float, ...] = (0.0,) * n
         self._deadline_s = -math.inf
         self._cmd_rx = E2EReceiver.for_frame(profile.command_frame, settings.max_delta_counter)
         self._ctl_rx = E2EReceiver.for_frame("CONTROL", 14)
@@ -217,13 +239,13 @@ class DriveUnit:
         self._pending: list[Frame] = []
         self._next_hb_s = start_s + settings.heartbeat_offset_s
         self._next_fault_s = math.inf
-        self._limit_nm = tuple(min(x, profile.output_max) for x in lim)
+        self._limit = tuple(min(x, profile.output_max) for x in lim)
 
     # -- inputs ---------------------------------------------------------------------------
     def on_frame(self, arbitration_id: int, data: bytes, now_s: float) -> bool:
         """Take one received data frame; True if it is a fresh command (lockstep trigger)."""
         if arbitration_id == self._cmd_id:
-            return self._on_torque(data, now_s)
+            return self._on_command(data, now_s)
         if arbitration_id == CONTROL_ID:
             self._on_control(data, now_s)
         elif arbitration_id == HOST_HEARTBEAT_ID:
@@ -232,7 +254,7 @@ class DriveUnit:
                 self._host_seen_s = now_s
         return False
 
-    def _on_torque(self, data: bytes, now_s: float) -> bool:
+    def _on_command(self, data: bytes, now_s: float) -> bool:
         status = self._cmd_rx.check(data)
         c = self.counts
         c.statuses[status.value] = c.statuses.get(status.value, 0) + 1
@@ -256,16 +278,16 @@ class DriveUnit:
             self._apply(self.profile.decode(data), now_s)
         return True
 
-    def _apply(self, torques_nm: tuple[float, ...], now_s: float) -> None:
+    def _apply(self, outputs: tuple[float, ...], now_s: float) -> None:
         held, limited = [], []
-        for tau, lim in zip(torques_nm, self._limit_nm):
-            clamped = min(max(tau, -lim), lim)
+        for u, lim in zip(outputs, self._limit):
+            clamped = min(max(u, -lim), lim)
             held.append(clamped)
-            limited.append(clamped != tau)
-        self._held_nm = tuple(held)
-        self.torque_limited = tuple(limited)
+            limited.append(clamped != u)
+        self._held = tuple(held)
+        self.output_limited = tuple(limited)
         self.counts.commands_applied += 1
-        self.counts.torque_limited += any(limited)
+        self.counts.outputs_limited += any(limited)
         self._deadline_s = now_s + self.settings.watchdog_s
 
     def _check_scores(self, now_s: float) -> None:
@@ -342,8 +364,8 @@ class DriveUnit:
 
     def _enter(self, state: NodeState, now_s: float, why: str = "") -> None:
         if state is not NodeState.ACTIVE:
-            self._held_nm = (0.0,) * self._n
-            self.torque_limited = (False,) * self._n
+            self._held = (0.0,) * self._n
+            self.output_limited = (False,) * self._n
         if state is not self.state:
             self._event(now_s, f"{self.state.name} -> {state.name}{why}")
             self.state = state
@@ -389,12 +411,21 @@ class DriveUnit:
     def outputs(self, now_s: float) -> tuple[float, ...]:
         """Output applied at ``now_s``: the clamped command while ACTIVE and fed, else zero."""
         if self.state is NodeState.ACTIVE and now_s <= self._deadline_s:
-            return self._held_nm
+            return self._held
         return (0.0,) * self._n
 
     def torque_nm(self, now_s: float) -> tuple[float, ...]:
         """The arm's name for :meth:`outputs`: joint torques, N m."""
         return self.outputs(now_s)
+
+    def wheel_speeds_m_s(self, now_s: float) -> tuple[float, ...]:
+        """The AGV's name for :meth:`outputs`: wheel surface speeds (left, right), m/s."""
+        return self.outputs(now_s)
+
+    @property
+    def torque_limited(self) -> tuple[bool, ...]:
+        """The arm's name for :attr:`output_limited` (per joint: clamped by the limit)."""
+        return self.output_limited
 
     @property
     def torque_enabled(self) -> bool:
@@ -404,7 +435,7 @@ class DriveUnit:
         """Power stage off: outputs zero, state IDLE (a latched state stays); last frames."""
         if self.state not in LATCHED:
             self._enter(NodeState.IDLE, now_s, " (shutdown)")
-        self._held_nm = (0.0,) * self._n
+        self._held = (0.0,) * self._n
         out, self._pending = self._pending, []
         out.append(self.heartbeat())
         return out

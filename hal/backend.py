@@ -30,7 +30,7 @@ from collections.abc import Callable
 from types import TracebackType
 
 from rtloop.hal.errors import HalError, HalFaultError, HalStateError
-from rtloop.hal.records import Command, Measurement, PlantShape
+from rtloop.hal.records import AnyCommand, AnyMeasurement, AnyShape
 
 
 class State(enum.Enum):
@@ -55,7 +55,7 @@ class Backend(ABC):
     #: URL grammar of this backend, restated in every URL error.
     GRAMMAR: str = ""
 
-    def __init__(self, shape: PlantShape, description: str) -> None:
+    def __init__(self, shape: AnyShape, description: str) -> None:
         self.shape = shape
         self.description = description
         self.state = State.UNCONFIGURED
@@ -101,7 +101,7 @@ class Backend(ABC):
                 self.state = State.FINALIZED
 
     # --- I/O -------------------------------------------------------------------------
-    def read(self) -> Measurement:
+    def read(self) -> AnyMeasurement:
         """The newest sample (``fresh`` False if nothing new arrived since the last read)."""
         if self.state is not State.ACTIVE and self.state is not State.INACTIVE:
             self._require("read", State.INACTIVE, State.ACTIVE)
@@ -114,7 +114,7 @@ class Backend(ABC):
             self._fault(exc)
             raise HalFaultError(f"{self.description}: {type(exc).__name__}: {exc}") from exc
 
-    def write(self, command: Command) -> None:
+    def write(self, command: AnyCommand) -> None:
         """Send one command; it is held by the plant until the next one (ZOH)."""
         if self.state is not State.ACTIVE:
             self._require("write", State.ACTIVE)
@@ -145,10 +145,10 @@ class Backend(ABC):
     def _on_close(self) -> None: ...
 
     @abstractmethod
-    def _read(self) -> Measurement: ...
+    def _read(self) -> AnyMeasurement: ...
 
     @abstractmethod
-    def _write(self, command: Command) -> None: ...
+    def _write(self, command: AnyCommand) -> None: ...
 
     # --- helpers ---------------------------------------------------------------------
     def _require(self, call: str, *allowed: State) -> None:

@@ -13,10 +13,10 @@ Grammar (the CAN options of ``hal.can_settings``, plus)::
 
 ``CanAgvBackend`` is ``hal.can_backend.CanBackend`` (lifecycle, heartbeats, polling, safe
 output, faults, log) with the AGV's frames: CONTROL to AGV_DRIVE, ``write()`` sends WHEEL_CMD
-from ``Command.wheel_velocity_rad_s`` times ``wheel_radius_m`` (saturated to the wire's
+from ``AgvCommand.wheel_speed_rad_s`` times ``wheel_radius_m`` (saturated to the wire's
 +-32.767 m/s, counted as ``torque_saturated``), ``read()`` returns READING_HEADS,
-WHEEL_ODOMETRY and RANGE_SENSOR as one ``Measurement`` (``hal.can_agv_receive``). The plant
-shape is 2 joints (the wheels), 4 heads, 2 wheels. The safe output is both wheels at zero
+WHEEL_ODOMETRY and RANGE_SENSOR as one ``AgvMeasurement`` (``hal.can_agv_receive``). The plant
+shape is ``AgvShape`` (2 wheels, 4 heads). The safe output is both wheels at zero
 speed, then DISABLE.
 """
 
@@ -26,21 +26,26 @@ import time
 from dataclasses import dataclass, fields
 from typing import Any
 
-from rtloop.hal.can_agv_receive import AGV_FRAMES, STATE_NAMES, AgvOdometry, agv_measurement
+from rtloop.hal.can_agv_receive import (
+    AGV_FRAMES,
+    STATE_NAMES,
+    AgvOdometry,
+    agv_measurement,
+    wheel_command_m_s,
+)
 from rtloop.hal.can_receive import CycleReceiver
 from rtloop.hal.can_backend import FIRST_SAMPLE_TIMEOUT_S, CanBackend, _NoSample
 from rtloop.hal.can_faults import FaultKind, can_error
 from rtloop.hal.can_settings import GRAMMAR, CanSettings, parse_can_url
 from rtloop.hal.clock import Clock
 from rtloop.hal.errors import HalConfigError
-from rtloop.hal.records import Command, Measurement, PlantShape
+from rtloop.hal.records import AgvCommand, AgvMeasurement, AgvShape, AnyCommand
 from rtloop.hal.url import Options, ParsedUrl
 from rtloop.hal.wire import (
     AGV_HEARTBEAT_ID,
     WHEEL_CMD_ID,
     ControlTarget,
     encode_wheel_command,
-    frame_spec,
     next_counter,
 )
 
@@ -48,9 +53,7 @@ AGV_GRAMMAR = (GRAMMAR + "; with plant=agv (the AGV base): wheel_radius_m=R (0.0
                "default 0.05), counts_per_rev=N (wheel ticks per revolution, default 4096)")
 DEFAULT_WHEEL_RADIUS_M = 0.05       # agv.vehicle.VehicleConfig().wheel_radius_m
 DEFAULT_COUNTS_PER_REV = 4096       # agv.vehicle.VehicleConfig().encoder_counts_per_rev
-SPEED_MAX_M_S = frame_spec("WHEEL_CMD").signal("LeftSpeed").maximum
-SPEED_MIN_M_S = frame_spec("WHEEL_CMD").signal("LeftSpeed").minimum
-AGV_SHAPE = PlantShape(n_joints=2, n_heads=4, n_wheels=2)
+AGV_SHAPE = AgvShape()
 _AGV_KEYS = ("plant", "wheel_radius_m", "counts_per_rev")
 
 
@@ -87,14 +90,6 @@ def parse_agv_url(parsed: ParsedUrl) -> AgvCanSettings:
     return AgvCanSettings(**values, wheel_radius_m=radius or DEFAULT_WHEEL_RADIUS_M)
 
 
-def wheel_speeds_m_s(command: Command, radius_m: float) -> tuple[tuple[float, float], bool]:
-    """Surface speeds of ``command``'s shaft speeds, saturated to the wire; True if clipped."""
-    left, right = (w * radius_m for w in command.wheel_velocity_rad_s)
-    sl = min(max(left, SPEED_MIN_M_S), SPEED_MAX_M_S)
-    sr = min(max(right, SPEED_MIN_M_S), SPEED_MAX_M_S)
-    return (sl, sr), (sl, sr) != (left, right)
-
-
 class CanAgvBackend(CanBackend):
     """The AGV base on a CAN bus (see the module docstring)."""
 
@@ -118,13 +113,14 @@ class CanAgvBackend(CanBackend):
         self._held = (0.0, 0.0)
 
     # --- I/O ---------------------------------------------------------------------------
-    def _write(self, command: Command) -> None:
-        speeds, clipped = wheel_speeds_m_s(command, self.settings.wheel_radius_m)
+    def _write(self, command: AnyCommand) -> None:
+        assert isinstance(command, AgvCommand)  # Backend.write checked it against the shape
+        speeds, clipped = wheel_command_m_s(command, self.settings.wheel_radius_m)
         if clipped:
             self.stats.torque_saturated += 1
         self._guard(lambda: self._send_torque(speeds))
 
-    def _measurement(self, samples: list[Any], stamp: float) -> Measurement:
+    def _measurement(self, samples: list[Any], stamp: float) -> AgvMeasurement:
         if None in samples:                       # stale or none yet: as the arm
             return super()._measurement(samples, stamp)
         self._sequence += 1

@@ -1,4 +1,4 @@
-"""The AGV's half of a CAN cycle: its cyclic frames through E2E, into one ``Measurement``.
+"""The AGV's half of a CAN cycle: cyclic frames into one ``AgvMeasurement``, commands out.
 
 Per cycle AGV_DRIVE sends READING_HEADS, WHEEL_ODOMETRY and RANGE_SENSOR, each checked by
 its own ``E2EReceiver``; a measurement is fresh only when all three are fresh in the cycle.
@@ -8,16 +8,19 @@ then drains what is queued (the newest wins); AGV_FAULT / AGV_HEARTBEAT update
 ``device_fault`` / ``device_state`` and one that must stop an active run is raised after the
 cycle.
 
-Conversion (:func:`agv_measurement`):
+Conversion in (:func:`agv_measurement`), once, at the wire:
 
-- ``heads``: the four ``HeadReading``s as ``HeadSample``s (levels 0/1, latched code bit,
-  sync edge count mod 256, passed on unchanged: the navigator differences it).
-- ``position_rad`` / ``velocity_rad_s`` (the wheels are the AGV's two joints): the free-running
-  16-bit tick counters are unwrapped by ``tick_delta`` from the first frame on (the first
-  reading is taken as the absolute count; the navigator uses differences only), times
-  2 pi / counts_per_rev; the speed is the tick change over the stamp change between fresh
-  measurements (0 on the first).
+- ``heads``: the four ``agv.heads.HeadSample``s exactly as the READING_HEADS codec decodes
+  them (levels 0/1, latched code bit, sync edge count mod 256: the navigator differences it).
+- ``wheel_angle_rad`` / ``wheel_speed_rad_s``: the free-running 16-bit tick counters are
+  unwrapped by ``tick_delta`` from the first frame on (the first reading is taken as the
+  absolute count; the navigator uses differences only), times 2 pi / counts_per_rev; the
+  speed is the tick change over the stamp change between fresh measurements (0 on the first).
 - ``range_m``: the RANGE_SENSOR distance, or None when its Valid bit is 0.
+
+Conversion out (:func:`wheel_command_m_s`): the ``AgvCommand``'s shaft speeds (rad/s) times
+the nominal wheel radius are the WHEEL_CMD surface speeds (m/s), saturated to the wire's
+range.
 
 No python-can here (messages come from ``hal.can_link``; only id, data and flags are read).
 """
@@ -28,7 +31,7 @@ import math
 from typing import Any
 
 from rtloop.hal.can_receive import DeviceFrames
-from rtloop.hal.records import HeadSample, Measurement
+from rtloop.hal.records import AgvCommand, AgvMeasurement
 from rtloop.hal.wire import (
     AGV_FAULT_ID,
     AGV_HEARTBEAT_ID,
@@ -41,12 +44,15 @@ from rtloop.hal.wire import (
     decode_range_sensor,
     decode_reading_heads,
     decode_wheel_odometry,
+    frame_spec,
     tick_delta,
 )
 
 STATE_IDS = (READING_HEADS_ID, WHEEL_ODOMETRY_ID, RANGE_SENSOR_ID)
 STATE_NAMES = "READING_HEADS, WHEEL_ODOMETRY, RANGE_SENSOR"
 _CHANNELS = {1: "the left wheel", 2: "the right wheel"}
+SPEED_MAX_M_S = frame_spec("WHEEL_CMD").signal("LeftSpeed").maximum
+SPEED_MIN_M_S = frame_spec("WHEEL_CMD").signal("LeftSpeed").minimum
 
 
 def decode_state(slot: int, data: bytes) -> Any:
@@ -87,13 +93,21 @@ class AgvOdometry:
 
 
 def agv_measurement(samples: list[Any], odometry: AgvOdometry, stamp_s: float,
-                    sequence: int) -> Measurement:
-    """The Measurement of one complete cycle, ``samples`` = [heads, odometry, range]."""
+                    sequence: int) -> AgvMeasurement:
+    """The AgvMeasurement of one complete cycle, ``samples`` = [heads, odometry, range]."""
     odo = samples[1]
     angles, speeds = odometry.update(odo.left_ticks, odo.right_ticks, stamp_s)
-    heads = tuple(HeadSample(int(h.guide), int(h.code), int(h.sync), int(h.code_latched),
-                             h.sync_edges) for h in samples[0])
-    return Measurement(stamp_s, angles, speeds, heads, True, sequence, samples[2])
+    return AgvMeasurement(stamp_s, angles, speeds, samples[0], samples[2], True, sequence)
+
+
+def wheel_command_m_s(command: AgvCommand, radius_m: float
+                      ) -> tuple[tuple[float, float], bool]:
+    """WHEEL_CMD surface speeds (m/s) of ``command``'s shaft speeds, saturated to the wire's
+    range; True if either was clipped."""
+    left, right = (w * radius_m for w in command.wheel_speed_rad_s)
+    sl = min(max(left, SPEED_MIN_M_S), SPEED_MAX_M_S)
+    sr = min(max(right, SPEED_MIN_M_S), SPEED_MAX_M_S)
+    return (sl, sr), (sl, sr) != (left, right)
 
 
 def _where(channel: int) -> str:

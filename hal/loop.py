@@ -37,7 +37,15 @@ from rtloop.hal.adapter import Adapter
 from rtloop.hal.backend import Backend, State
 from rtloop.hal.clock import Clock
 from rtloop.hal.errors import HalError, HalTimeoutError
-from rtloop.hal.records import Command, Measurement
+from rtloop.hal.records import (
+    AgvCommand,
+    AgvMeasurement,
+    AgvShape,
+    AnyCommand,
+    AnyMeasurement,
+    HeadSample,
+    Measurement,
+)
 from rtloop.hal.recorder import Field, Recorder
 
 
@@ -94,26 +102,34 @@ class LoopResult:
     skipped_deadlines: int = 0
     overruns: int = 0
     stale_cycles: int = 0
-    last_command: Command | None = None
+    last_command: AnyCommand | None = None
     zero_written: bool = False
     error: BaseException | None = field(default=None, repr=False)
 
 
 def log_fields(adapter: Adapter, backend: Backend) -> dict[str, Field]:
-    """The per-cycle signals the loop records (see docs/architecture.md)."""
+    """The per-cycle signals the loop records (see docs/architecture.md).
+
+    Every device: the cycle's timing. The arm (``PlantShape``): ``q_rad``, ``qd_rad_s`` and
+    the command written, ``torque_nm``. The AGV (``AgvShape``): ``wheel_angle_rad``,
+    ``wheel_speed_rad_s``, ``heads`` (per head: guide, code, sync, code_latched,
+    sync_edges), ``range_m`` (NaN = no reading) and the command written,
+    ``wheel_command_rad_s``. Then the adapter's extras.
+    """
     s = backend.shape
     fields: dict[str, Field] = {
         "cycle": ((), "i8"), "t_s": ((), "f8"), "deadline_s": ((), "f8"),
         "lateness_s": ((), "f8"), "period_s": ((), "f8"), "fresh": ((), "?"),
         "read_s": ((), "f8"), "update_s": ((), "f8"), "write_s": ((), "f8"),
     }
-    if s.n_joints:
+    if isinstance(s, AgvShape):
+        fields.update(wheel_angle_rad=((s.n_wheels,), "f8"),
+                      wheel_speed_rad_s=((s.n_wheels,), "f8"),
+                      heads=((s.n_heads, len(HeadSample._fields)), "i2"),
+                      range_m=((), "f8"), wheel_command_rad_s=((s.n_wheels,), "f8"))
+    elif s.n_joints:
         fields.update(q_rad=((s.n_joints,), "f8"), qd_rad_s=((s.n_joints,), "f8"),
                       torque_nm=((s.n_joints,), "f8"))
-    if s.n_heads:
-        fields["heads"] = ((s.n_heads, 5), "i2")  # guide, code, sync, code_latched, sync_edges
-    if s.n_wheels:
-        fields["wheel_velocity_rad_s"] = ((s.n_wheels,), "f8")
     for name in adapter.extras:
         fields[name] = ((), "f8")
     return fields
@@ -165,10 +181,11 @@ class ControlLoop:
         except HalError:
             pass
 
-    def _record(self, k: int, m: Measurement | None, deadline_s: float, lateness_s: float,
-                dt: float, marks: tuple[float, float, float, float], command: Command,
+    def _record(self, k: int, m: AnyMeasurement | None, deadline_s: float, lateness_s: float,
+                dt: float, marks: tuple[float, float, float, float], command: AnyCommand,
                 extras: tuple[float, ...]) -> None:
-        """Write one row of the recorder (index writes into preallocated arrays)."""
+        """Write one row of the recorder (index writes into preallocated arrays); a cycle
+        without a measurement records NaN (and zero heads) for the plant's signals."""
         rec = self.recorder
         i, c = rec.row, rec.cur
         c["cycle"][i] = k
@@ -180,15 +197,24 @@ class ControlLoop:
         c["read_s"][i] = marks[1] - marks[0]
         c["update_s"][i] = marks[2] - marks[1]
         c["write_s"][i] = marks[3] - marks[2]
-        if "q_rad" in c:
-            nan = (math.nan,) * self.backend.shape.n_joints
-            c["q_rad"][i] = m.position_rad if m is not None else nan
-            c["qd_rad_s"][i] = m.velocity_rad_s if m is not None else nan
+        if isinstance(command, AgvCommand):
+            if isinstance(m, AgvMeasurement):
+                c["wheel_angle_rad"][i] = m.wheel_angle_rad
+                c["wheel_speed_rad_s"][i] = m.wheel_speed_rad_s
+                c["heads"][i] = m.heads
+                c["range_m"][i] = math.nan if m.range_m is None else m.range_m
+            else:
+                c["wheel_angle_rad"][i] = c["wheel_speed_rad_s"][i] = math.nan
+                c["heads"][i] = 0
+                c["range_m"][i] = math.nan
+            c["wheel_command_rad_s"][i] = command.wheel_speed_rad_s
+        elif "q_rad" in c:
+            if isinstance(m, Measurement):
+                c["q_rad"][i] = m.position_rad
+                c["qd_rad_s"][i] = m.velocity_rad_s
+            else:
+                c["q_rad"][i] = c["qd_rad_s"][i] = math.nan
             c["torque_nm"][i] = command.torque_nm
-        if m is not None and m.heads:
-            c["heads"][i] = [h.as_tuple() for h in m.heads]
-        if command.wheel_velocity_rad_s:
-            c["wheel_velocity_rad_s"][i] = command.wheel_velocity_rad_s
         for name, v in zip(self.adapter.extras, extras):
             c[name][i] = v
         rec.commit()

@@ -174,7 +174,7 @@ class SimBackend(Backend):
                 return self._last.stale_copy()
         q, qd = sensor.measure(plant.q, plant.qd)
         self._sequence += 1
-        self._last = Measurement(now, q, qd, (), True, self._sequence)
+        self._last = Measurement(now, q, qd, fresh=True, sequence=self._sequence)
         return self._last
 
     def _write(self, command: Command) -> None:

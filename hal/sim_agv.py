@@ -6,11 +6,11 @@ Grammar::
              [&start_m=M][&wheel_error_pct=P][&wheelbase_error_pct=P][&slip_std=S]
              [&substeps=N]
 
-The two wheels are reported as joints (position_rad: encoder shaft angles, velocity_rad_s:
-shaft speeds) and the four reading heads as ``heads``; ``Command.wheel_velocity_rad_s``
-sets the shaft speeds (ZOH). ``read()`` first advances the plant to the clock's ``now()``
-in 2.5 ms substeps. The forward range sensor is ``Measurement.range_m`` (capped at the
-sensor's reach, ``VehicleConfig.range_max_m``).
+``read()`` returns an ``AgvMeasurement``: the encoder shaft angles and speeds of the two
+wheels, the four reading heads (the head model's ``agv.heads.HeadSample``s, passed on as
+they are) and the forward range (capped at the sensor's reach, ``VehicleConfig.range_max_m``).
+``write()`` takes an ``AgvCommand``: its shaft speeds are held until the next one (ZOH). Both
+first advance the plant to the clock's ``now()`` in 2.5 ms substeps.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 from rtloop.hal.backend import Backend
 from rtloop.hal.clock import Clock
-from rtloop.hal.records import Command, HeadSample, Measurement, PlantShape
+from rtloop.hal.records import AgvCommand, AgvMeasurement, AgvShape, AnyCommand
 from rtloop.hal.url import Options, ParsedUrl
 
 GRAMMAR = ("sim://agv?track=MANIFEST[&obstacles=M,M...][&seed=N][&shape=line|bend|stadium]"
@@ -66,7 +66,7 @@ class AgvSimBackend(Backend):
     GRAMMAR = GRAMMAR
 
     def __init__(self, settings: AgvSimSettings, clock: Clock, config: object = None) -> None:
-        super().__init__(PlantShape(n_joints=2, n_heads=4, n_wheels=2), "sim://agv")
+        super().__init__(AgvShape(), "sim://agv")
         from rtloop.agv.manifest import load_manifest
         from rtloop.firmware_sim.agv_mission import MissionSpec
         from rtloop.firmware_sim.agv_vehicle import OdometryErrors
@@ -103,17 +103,17 @@ class AgvSimBackend(Backend):
     def _on_close(self) -> None:
         self.plant = None
 
-    def _read(self) -> Measurement:
+    def _read(self) -> AgvMeasurement:
         self._advance()
         assert self.plant is not None
         smp = self.plant.sense()
         self._seq += 1
-        heads = tuple(HeadSample(*h) for h in smp.heads)
-        return Measurement(self.clock.now(), smp.wheel_rad, smp.wheel_rad_s, heads, True,
-                           self._seq, smp.range_m)
+        return AgvMeasurement(self.clock.now(), smp.wheel_rad, smp.wheel_rad_s, smp.heads,
+                              smp.range_m, True, self._seq)
 
-    def _write(self, command: Command) -> None:
+    def _write(self, command: AnyCommand) -> None:
+        assert isinstance(command, AgvCommand)  # Backend.write checked it against the shape
         self._advance()
         assert self.plant is not None
-        left, right = command.wheel_velocity_rad_s
+        left, right = command.wheel_speed_rad_s
         self.plant.base.set_shaft_speeds(left, right)

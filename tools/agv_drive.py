@@ -11,6 +11,10 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from rtloop.hal.agv_mission import WorldOptions
 
 HELP = "run an AGV mission to D (in-process simulation or through a HAL URL)"
 EXAMPLES = """examples:
@@ -22,28 +26,55 @@ EXAMPLES = """examples:
 Writes DIR/result.json and DIR/trajectory.png; prints each state change with the position."""
 
 
+# The world options' defaults (those of sim://agv too); None on the command line = not given,
+# so that a value given both here and in a sim://agv URL can be checked against it.
+DEFAULTS = {"seed": 0, "start_m": 0.3, "wheel_error_pct": 1.5, "wheelbase_error_pct": 2.0,
+            "slip_std": 0.005}
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--track", type=Path, required=True, help="track.json from `agv track`")
     p.add_argument("--destination-m", type=float, default=None, help="destination D, m")
     p.add_argument("--obstacle-at-m", type=float, action="append", default=[],
                    help="an obstacle on the path at this arc length, m (repeatable)")
-    p.add_argument("--hal", default=None, help="run through this HAL backend URL")
+    p.add_argument("--hal", default=None,
+                   help="run through this HAL backend URL: sim://agv (the options above fill "
+                        "in what the URL leaves out and must agree with what it gives) or a "
+                        "CAN URL with plant=agv (the world is the firmware process's)")
     p.add_argument("--paced", action="store_true",
                    help="with --hal: loop on the wall clock, for a device running in real time "
                         "(rtloop firmware --plant agv without --lockstep; add "
                         "cycle_deadline_ms=12 to a CAN URL)")
-    p.add_argument("--seed", type=int, default=0, help="noise and slip seed")
+    p.add_argument("--seed", type=int, default=None,
+                   help=f"noise and slip seed (default {DEFAULTS['seed']})")
     p.add_argument("--out", type=Path, default=Path("agv_drive_out"), help="output directory")
     p.add_argument("--shape", default=None, help="path shape (default line, or stadium loop)")
-    p.add_argument("--start-m", type=float, default=0.3, help="start arc length, m")
-    p.add_argument("--wheel-error-pct", type=float, default=1.5,
-                   help="left wheel +P%%, right wheel -P%% diameter error (default 1.5)")
-    p.add_argument("--wheelbase-error-pct", type=float, default=2.0,
-                   help="true wheelbase error, %% (default 2)")
-    p.add_argument("--slip-std", type=float, default=0.005, help="random slip per step")
+    p.add_argument("--start-m", type=float, default=None,
+                   help=f"start arc length, m (default {DEFAULTS['start_m']})")
+    p.add_argument("--wheel-error-pct", type=float, default=None,
+                   help="left wheel +P%%, right wheel -P%% diameter error (default "
+                        f"{DEFAULTS['wheel_error_pct']})")
+    p.add_argument("--wheelbase-error-pct", type=float, default=None,
+                   help=f"true wheelbase error, %% (default {DEFAULTS['wheelbase_error_pct']})")
+    p.add_argument("--slip-std", type=float, default=None,
+                   help=f"random slip per step (default {DEFAULTS['slip_std']})")
     p.add_argument("--keyboard", default=None,
                    help="serve the console protocol on 'stdin' or a serial port/pty path")
     p.add_argument("--max-time-s", type=float, default=300.0, help="mission time limit, s")
+
+
+def _world(args: argparse.Namespace) -> WorldOptions:
+    """The world options as given on the command line (None = not given)."""
+    from rtloop.hal.agv_mission import WorldOptions
+
+    return WorldOptions(args.track, tuple(args.obstacle_at_m) or None, args.seed, args.shape,
+                        args.start_m, args.wheel_error_pct, args.wheelbase_error_pct,
+                        args.slip_std)
+
+
+def _given(args: argparse.Namespace, name: str) -> Any:
+    value = getattr(args, name)
+    return DEFAULTS[name] if value is None else value
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,16 +83,27 @@ def run(args: argparse.Namespace) -> int:
     from rtloop.firmware_sim.agv_vehicle import OdometryErrors
     from rtloop.tools.agv_figure import trajectory_figure
 
-    track = load_manifest(args.track)
-    e = args.wheel_error_pct / 100
-    errors = OdometryErrors(1 + e, 1 - e, 1 + args.wheelbase_error_pct / 100, args.slip_std)
-    spec = MissionSpec(track, None, tuple(args.obstacle_at_m), shape=args.shape,
-                       start_s_m=args.start_m, errors=errors, seed=args.seed,
-                       max_time_s=args.max_time_s)
-    if args.hal is not None:
-        from rtloop.firmware_sim.agv_hal_mission import run_through_hal
+    url = note = None
+    if args.hal is not None:        # whose world it is, settled before any I/O
+        if args.keyboard is not None:
+            raise ValueError(f"--keyboard {args.keyboard}: the console drives the in-process "
+                             "simulation only; drop --hal or --keyboard")
+        from rtloop.hal.agv_mission import mission_url
 
-        mission_result, guide = run_through_hal(args.hal, spec, args.destination_m,
+        url, note = mission_url(args.hal, _world(args))
+    track = load_manifest(args.track)
+    e = _given(args, "wheel_error_pct") / 100
+    errors = OdometryErrors(1 + e, 1 - e, 1 + _given(args, "wheelbase_error_pct") / 100,
+                            _given(args, "slip_std"))
+    spec = MissionSpec(track, None, tuple(args.obstacle_at_m), shape=args.shape,
+                       start_s_m=_given(args, "start_m"), errors=errors,
+                       seed=_given(args, "seed"), max_time_s=args.max_time_s)
+    if url is not None:
+        from rtloop.hal.agv_mission import run_through_hal
+
+        if note is not None:
+            print(note, file=sys.stderr)
+        mission_result, guide = run_through_hal(url, spec, args.destination_m,
                                                 paced=args.paced)
     else:
         mission = Mission(spec)

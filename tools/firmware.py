@@ -61,6 +61,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--track", metavar="MANIFEST", help="agv: track.json from `rtloop agv track`")
     p.add_argument("--obstacles", metavar="M,M...", default="",
                    help="agv: obstacles on the path at these arc lengths, m")
+    p.add_argument("--obstacle-at-m", type=float, action="append", default=[], metavar="M",
+                   help="agv: an obstacle on the path at this arc length, m (repeatable; as "
+                        "`rtloop agv drive`; adds to --obstacles)")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="agv: noise and slip seed")
     p.add_argument("--shape", help="agv: path shape line|bend|stadium (default by the track)")
     p.add_argument("--config", help="TOML configuration (default: the paper's arm)")
@@ -121,13 +124,14 @@ def _agv(args: argparse.Namespace) -> tuple[Callable[[FramePort], FirmwareNode],
                         ("--q-init", args.q_init), ("--config", args.config)):
         if value is not None:
             raise ValueError(f"{flag} is an arm option; --plant agv takes --track, "
-                             "--obstacles, --seed, --shape")
+                             "--obstacles / --obstacle-at-m, --seed, --shape")
     if not args.track:
         raise ValueError("--plant agv needs --track MANIFEST (track.json from `rtloop agv track`)")
     try:
         obstacles = tuple(float(v) for v in args.obstacles.split(",") if v.strip())
     except ValueError:
         raise ValueError(f"--obstacles {args.obstacles!r}: expected metres like 3.5,7") from None
+    obstacles += tuple(args.obstacle_at_m)
     spec = agv_spec(args.track, obstacles_m=obstacles, seed=args.seed, shape=args.shape)
     spec.path()                                     # a bad shape fails here, before any I/O
     node = _node_settings(args, AGV_PERIOD_S * 1e3)
@@ -176,7 +180,9 @@ def _settings(args: argparse.Namespace) -> tuple[ArmSettings, NodeSettings, Driv
 
 def _arm(args: argparse.Namespace) -> tuple[Callable[[FramePort], FirmwareNode], str]:
     """Validate the arm options; a node factory for the port and the start line."""
-    for flag, value in (("--track", args.track), ("--shape", args.shape)):
+    for flag, value in (("--track", args.track), ("--shape", args.shape),
+                        ("--obstacles", args.obstacles or None),
+                        ("--obstacle-at-m", args.obstacle_at_m or None)):
         if value is not None:
             raise ValueError(f"{flag} is an AGV option: give it with --plant agv")
     arm, node_settings, drive = _settings(args)

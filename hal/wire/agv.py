@@ -20,15 +20,18 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
 
+# The head-sample type and the edge modulo are declared once, in agv.heads; re-exported here.
+from rtloop.agv.heads import EDGE_MODULO as EDGE_MODULO
+from rtloop.agv.heads import HeadSample
+from rtloop.agv.heads import edge_delta as edge_delta
 from rtloop.hal.wire.codec import CODECS, raw_counter
 from rtloop.hal.wire.layout import FRAMES, require_signals
 
 N_HEADS = 4
-EDGE_MODULO = 256
 TICK_MODULO = 65536
 _HEAD_FIELDS = ("Guide", "Code", "Sync", "CodeLatched")
+_LEVEL_TYPES = (int, bool)  # a level is 0/1; bools (False/True) are accepted as such
 
 _WHEEL = require_signals(FRAMES["WHEEL_CMD"], ("CRC", "Counter", "LeftSpeed", "RightSpeed"))
 _HEADS = require_signals(FRAMES["READING_HEADS"], (
@@ -50,25 +53,15 @@ class WheelCommand:
     counter: int
 
 
-class HeadReading(NamedTuple):
-    """One reading head: three track levels, the latched code bit and its sync edge count.
-
-    A NamedTuple rather than a frozen dataclass: four are built per frame at 1 kHz and a
-    frozen dataclass costs about five times as much to construct.
-    """
-
-    guide: bool
-    code: bool
-    sync: bool
-    code_latched: bool
-    sync_edges: int  # free-running, mod 256
+#: Deprecated spelling of :class:`rtloop.agv.heads.HeadSample` (the one head-sample type).
+HeadReading = HeadSample
 
 
 @dataclass(frozen=True, slots=True)
 class ReadingHeads:
     """Decoded READING_HEADS frame: the four heads in order 1..4 and the alive counter."""
 
-    heads: tuple[HeadReading, ...]
+    heads: tuple[HeadSample, ...]
     counter: int
 
 
@@ -102,14 +95,18 @@ def decode_wheel_command(data: bytes | bytearray) -> WheelCommand:
     return WheelCommand(left * _SPEED_SCALE, right * _SPEED_SCALE, counter)
 
 
-def encode_reading_heads(heads: Sequence[HeadReading], counter: int) -> bytes:
-    """READING_HEADS payload for exactly four heads; sync_edges must be 0..255."""
+def encode_reading_heads(heads: Sequence[HeadSample], counter: int) -> bytes:
+    """READING_HEADS payload for exactly four heads; strict: a level that is not 0/1 (or a
+    bool) or a sync edge count outside 0..255 raises ValueError naming the signal."""
     if len(heads) != N_HEADS:
         raise ValueError(f"READING_HEADS: got {len(heads)} heads, expected {N_HEADS}")
     raw = [0, raw_counter(_HEADS, counter)]
-    for h in heads:
-        raw.extend((int(bool(h.guide)), int(bool(h.code)), int(bool(h.sync)),
-                    int(bool(h.code_latched))))
+    for k, h in enumerate(heads):
+        for field, level in zip(_HEAD_FIELDS, h[:4]):
+            if level.__class__ not in _LEVEL_TYPES or level not in (0, 1):
+                raise ValueError(f"READING_HEADS.Head{k + 1}{field} = {level!r}: "
+                                 "expected 0 or 1")
+            raw.append(int(level))
     codec = CODECS["READING_HEADS"]
     for k, h in enumerate(heads):
         if h.sync_edges.__class__ is not int:
@@ -120,11 +117,12 @@ def encode_reading_heads(heads: Sequence[HeadReading], counter: int) -> bytes:
 
 
 def decode_reading_heads(data: bytes | bytearray) -> ReadingHeads:
-    """The four head readings and counter of a READING_HEADS payload (no E2E check)."""
+    """The four head samples (levels 0/1 as ints) and counter of a READING_HEADS payload
+    (no E2E check)."""
     raw = CODECS["READING_HEADS"].unpack(data)
     edges = raw[2 + 4 * N_HEADS:]
-    heads = tuple(HeadReading(bool(raw[2 + 4 * k]), bool(raw[3 + 4 * k]), bool(raw[4 + 4 * k]),
-                              bool(raw[5 + 4 * k]), edges[k]) for k in range(N_HEADS))
+    heads = tuple(HeadSample(raw[2 + 4 * k], raw[3 + 4 * k], raw[4 + 4 * k], raw[5 + 4 * k],
+                             edges[k]) for k in range(N_HEADS))
     return ReadingHeads(heads, raw[1])
 
 
@@ -168,8 +166,3 @@ def wrap_ticks(ticks: int) -> int:
 def tick_delta(previous: int, current: int) -> int:
     """Signed tick change between two odometry frames, assuming |change| < 32768."""
     return (current - previous + TICK_MODULO // 2) % TICK_MODULO - TICK_MODULO // 2
-
-
-def edge_delta(previous: int, current: int) -> int:
-    """Sync edges between two frames (counters only increase), 0..255."""
-    return (current - previous) % EDGE_MODULO
