@@ -19,7 +19,7 @@ from rtloop.agv.layout import build_track
 from rtloop.agv.manifest import write_manifest
 from rtloop.agv.track import Track
 from rtloop.firmware_sim.agv_device import AgvDevice
-from rtloop.firmware_sim.agv_hal_mission import run_through_hal
+from rtloop.hal.agv_mission import run_through_hal
 from rtloop.firmware_sim.agv_mission import MissionResult, MissionSpec
 from rtloop.firmware_sim.app import agv_node, agv_spec
 from rtloop.firmware_sim.bus import CanPort
@@ -28,7 +28,7 @@ from rtloop.firmware_sim.node import NodeSettings, NodeThread
 from rtloop.hal.can_agv import AgvCanSettings, CanAgvBackend
 from rtloop.hal.clock import PacedClock
 from rtloop.hal.errors import HalConfigError, HalError
-from rtloop.hal.records import Command
+from rtloop.hal.records import AgvCommand
 from rtloop.hal.url import open_backend, parse_url
 from rtloop.hal.wire import FaultCode, NodeState
 from tests.hal.can_fixtures import firmware_slcan
@@ -94,7 +94,7 @@ def test_mission_over_virtual_can_stops_at_destination(manifest: Path, track: Tr
 
 
 def test_detour_around_an_obstacle_over_virtual_can(manifest: Path, track: Track) -> None:
-    # the obstacle is seen only through RANGE_SENSOR -> Measurement.range_m (Petriu's Fig. 7-8)
+    # the obstacle is seen only through RANGE_SENSOR -> AgvMeasurement.range_m (Petriu's Fig. 7-8)
     res, _ = virtual_mission(manifest, track, obstacles=(2.5,))
     states = [s["state"] for s in res.states]
     assert states[:3] == ["ACQUIRE", "FOLLOW", "AVOID"] and "TURN" in states, states
@@ -113,7 +113,7 @@ def test_wheel_watchdog_stops_the_base_when_the_host_goes_silent(manifest: Path)
             backend.activate()
             for _ in range(60):                  # 0.6 s at 0.3 m/s set point
                 backend.read()
-                backend.write(Command((0.0, 0.0), (6.0, 6.0)))
+                backend.write(AgvCommand((6.0, 6.0)))
                 time.sleep(0.01)
             assert device.state is NodeState.ACTIVE
             assert device.plant.base.shaft_rad_s[0] > 3.0

@@ -15,7 +15,7 @@ import pytest
 from rtloop.hal.backend import Backend, State
 from rtloop.hal.clock import Clock, SteppedClock
 from rtloop.hal.errors import HalConfigError, HalError, HalStateError
-from rtloop.hal.records import Command, Measurement
+from rtloop.hal.records import AgvCommand, AgvMeasurement, AgvShape, Command, Measurement
 from rtloop.hal.url import open_backend
 
 
@@ -60,10 +60,16 @@ class BackendContract:
         backend.configure()
         assert backend.state is State.INACTIVE
         m = backend.read()
-        assert isinstance(m, Measurement)
-        assert len(m.position_rad) == backend.shape.n_joints
-        assert len(m.heads) == backend.shape.n_heads
-        assert all(math.isfinite(x) for x in m.position_rad + m.velocity_rad_s)
+        shape = backend.shape
+        if isinstance(shape, AgvShape):         # each device reads its own record
+            assert isinstance(m, AgvMeasurement)
+            assert len(m.heads) == shape.n_heads
+            values = m.wheel_angle_rad + m.wheel_speed_rad_s
+        else:
+            assert isinstance(m, Measurement)
+            assert len(m.position_rad) == shape.n_joints
+            values = m.position_rad + m.velocity_rad_s
+        assert all(math.isfinite(x) for x in values)
         with pytest.raises(HalStateError, match="INACTIVE"):
             backend.write(backend.shape.zero_command())
         with pytest.raises(HalStateError):
@@ -80,9 +86,15 @@ class BackendContract:
         assert active.state is State.ACTIVE
 
     def test_a_command_of_the_wrong_shape_is_refused_without_fault(self, active: Backend) -> None:
-        n = active.shape.n_joints
-        with pytest.raises(HalConfigError, match="torque_nm"):
-            active.write(Command((0.0,) * (n + 1), (0.0,) * active.shape.n_wheels))
+        shape = active.shape
+        if isinstance(shape, AgvShape):         # the arm's record does not fit the AGV
+            with pytest.raises(HalConfigError, match="AgvCommand"):
+                active.write(Command((0.0, 0.0)))
+        else:
+            with pytest.raises(HalConfigError, match="torque_nm"):
+                active.write(Command((0.0,) * (shape.n_joints + 1)))
+            with pytest.raises(HalConfigError, match="Command"):
+                active.write(AgvCommand((0.0, 0.0)))
         assert active.state is State.ACTIVE
 
     def test_deactivate_then_reactivate(self, active: Backend) -> None:

@@ -8,11 +8,16 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from rtloop.hal.can_agv import SPEED_MAX_M_S, wheel_speeds_m_s
-from rtloop.hal.can_agv_receive import AgvOdometry, agv_measurement, decode_state
-from rtloop.hal.records import Command
+from rtloop.agv.heads import HeadSample
+from rtloop.hal.can_agv_receive import (
+    SPEED_MAX_M_S,
+    AgvOdometry,
+    agv_measurement,
+    decode_state,
+    wheel_command_m_s,
+)
+from rtloop.hal.records import AgvCommand, AgvMeasurement
 from rtloop.hal.wire import (
-    HeadReading,
     encode_range_sensor,
     encode_reading_heads,
     encode_wheel_odometry,
@@ -46,21 +51,22 @@ def test_first_odometry_reading_has_zero_speed_and_a_repeated_stamp_keeps_it() -
 
 
 def test_frames_become_one_measurement() -> None:
-    heads = [HeadReading(True, False, True, True, 255), HeadReading(True, True, False, False, 0),
-             HeadReading(False, True, False, True, 7), HeadReading(False, False, True, False, 9)]
+    heads = [HeadSample(1, 0, 1, 1, 255), HeadSample(1, 1, 0, 0, 0),
+             HeadSample(0, 1, 0, 1, 7), HeadSample(0, 0, 1, 0, 9)]
     samples = [decode_state(0, encode_reading_heads(heads, 1)),
                decode_state(1, encode_wheel_odometry(4096, 65535, 1)),
                decode_state(2, encode_range_sensor(1.25, 1))]
     m = agv_measurement(samples, AgvOdometry(4096), 2.5, 7)
-    assert m.heads[0].as_tuple() == (1, 0, 1, 1, 255) and m.heads[3].as_tuple() == (0, 0, 1, 0, 9)
-    assert m.position_rad == pytest.approx((math.tau, 65535 * TICK))
+    assert isinstance(m, AgvMeasurement) and m.heads == tuple(heads)   # one type, ints
+    assert all(type(v) is int for h in m.heads for v in h)
+    assert m.wheel_angle_rad == pytest.approx((math.tau, 65535 * TICK))
     assert (m.range_m, m.stamp_s, m.sequence, m.fresh) == (1.25, 2.5, 7, True)
     samples[2] = decode_state(2, encode_range_sensor(None, 2))
     assert agv_measurement(samples, AgvOdometry(4096), 2.5, 8).range_m is None
 
 
 def test_wheel_command_is_surface_speed_saturated_to_the_wire() -> None:
-    speeds, clipped = wheel_speeds_m_s(Command((0.0, 0.0), (6.0, -4.0)), 0.05)
+    speeds, clipped = wheel_command_m_s(AgvCommand((6.0, -4.0)), 0.05)
     assert speeds == pytest.approx((0.3, -0.2)) and not clipped
-    speeds, clipped = wheel_speeds_m_s(Command((0.0, 0.0), (1e4, 0.0)), 0.05)
+    speeds, clipped = wheel_command_m_s(AgvCommand((1e4, 0.0)), 0.05)
     assert speeds == (SPEED_MAX_M_S, 0.0) and clipped

@@ -8,7 +8,15 @@ import math
 import pytest
 
 from rtloop.hal.errors import HalConfigError
-from rtloop.hal.records import Command, HeadSample, Measurement, PlantShape
+from rtloop.agv.heads import HeadSample
+from rtloop.hal.records import (
+    AgvCommand,
+    AgvMeasurement,
+    AgvShape,
+    Command,
+    Measurement,
+    PlantShape,
+)
 
 
 def test_records_are_frozen() -> None:
@@ -23,44 +31,70 @@ def test_records_are_frozen() -> None:
     (dict(stamp_s=math.nan, position_rad=(0.0,), velocity_rad_s=(0.0,)), "stamp_s"),
     (dict(stamp_s=0.0, position_rad=(0.0, 1.0), velocity_rad_s=(0.0,)), "velocity_rad_s"),
     (dict(stamp_s=0.0, position_rad=(math.inf,), velocity_rad_s=(0.0,)), r"position_rad\[0\]"),
-    (dict(stamp_s=0.0, position_rad=(), velocity_rad_s=(), heads=(HeadSample(0, 0, 0, 0, 0),) * 3),
-     "four|4"),
-    (dict(stamp_s=0.0, position_rad=(), velocity_rad_s=(), heads=(HeadSample(0, 0, 0, 0, 0),) * 3
-          + ((0, 0, 1, 0, 0),)), r"heads\[3\]"),
 ])
 def test_measurement_validation_names_the_field(kwargs: dict, match: str) -> None:
     with pytest.raises(HalConfigError, match=match):
         Measurement(**kwargs)
 
 
-def test_agv_measurement_has_room_for_four_heads() -> None:
-    heads = tuple(HeadSample(1, i % 2, 0, 1, 250 + i) for i in range(4))
-    m = Measurement(1.0, (), (), heads=heads)
-    assert m.heads[2].sync_edges == 252 and m.stale_copy().fresh is False
-    assert m.stale_copy().heads == m.heads
-    with pytest.raises(ValueError, match=r"HeadSample.code = 2: expected 0 or 1"):
-        HeadSample(1, 2, 0, 0, 0)
-    with pytest.raises(ValueError, match=r"sync_edges = 256"):
-        HeadSample(1, 0, 0, 0, 256)
+HEADS = tuple(HeadSample(1, i % 2, 0, 1, 250 + i) for i in range(4))
+ZERO_HEAD = HeadSample(0, 0, 0, 0, 0)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(heads=(ZERO_HEAD,) * 3), "heads has 3 entries: expected 4"),
+    (dict(heads=(ZERO_HEAD,) * 3 + ((0, 0, 1, 0, 0),)), r"heads\[3\] = .*expected a HeadSample"),
+    (dict(heads=(ZERO_HEAD,) * 3 + (HeadSample(1, 2, 0, 0, 0),)),
+     r"heads\[3\]\.code = 2: expected 0 or 1"),
+    (dict(heads=(ZERO_HEAD,) * 3 + (HeadSample(1, True, 0, 0, 0),)),
+     r"heads\[3\]\.code = True: expected 0 or 1"),
+    (dict(heads=(HeadSample(1, 0, 0, 0, 256),) + (ZERO_HEAD,) * 3),
+     r"heads\[0\]\.sync_edges = 256: expected an edge count modulo 256"),
+    (dict(wheel_angle_rad=(0.0,)), r"wheel_angle_rad has 1 entries: expected 2"),
+    (dict(wheel_speed_rad_s=(0.0, math.nan)), r"wheel_speed_rad_s\[1\]"),
+    (dict(stamp_s=math.inf), "stamp_s"),
+])
+def test_agv_measurement_validation_names_the_field(kwargs: dict, match: str) -> None:
+    fields = dict(stamp_s=1.0, wheel_angle_rad=(0.0, 0.0), wheel_speed_rad_s=(0.0, 0.0),
+                  heads=HEADS) | kwargs
+    with pytest.raises(HalConfigError, match=match):
+        AgvMeasurement(**fields)
+
+
+def test_agv_measurement_carries_the_one_head_sample_type() -> None:
+    m = AgvMeasurement(1.0, (0.5, -0.5), (2.0, 1.0), HEADS, 0.75, True, 3)
+    assert m.heads is HEADS and m.heads[2].sync_edges == 252
+    stale = m.stale_copy()
+    assert stale.fresh is False and (stale.heads, stale.range_m, stale.sequence) == (HEADS, 0.75, 3)
+    assert stale.wheel_angle_rad == (0.5, -0.5) and stale.wheel_speed_rad_s == (2.0, 1.0)
 
 
 def test_range_reading_is_carried_and_validated() -> None:
-    m = Measurement(1.0, (), (), range_m=0.75)
-    assert m.stale_copy().range_m == 0.75 and Measurement(1.0, (), ()).range_m is None
-    assert Measurement(1.0, (), (), range_m=math.inf).range_m == math.inf
+    def agv(range_m: object) -> AgvMeasurement:
+        return AgvMeasurement(1.0, (0.0, 0.0), (0.0, 0.0), HEADS, range_m)  # type: ignore[arg-type]
+
+    assert agv(None).range_m is None and agv(math.inf).range_m == math.inf
     for bad in (-0.1, math.nan, "1", True):
         with pytest.raises(HalConfigError, match=r"range_m = .*: expected a distance >= 0 m"):
-            Measurement(1.0, (), (), range_m=bad)  # type: ignore[arg-type]
+            agv(bad)
 
 
 def test_command_validation_and_shapes() -> None:
     with pytest.raises(ValueError, match=r"torque_nm\[1\]"):
         Command((0.0, math.nan))
-    with pytest.raises(HalConfigError, match=r"wheel_velocity_rad_s\[0\]"):
-        Command((), (math.inf, 0.0))
-    agv = PlantShape(n_joints=0, n_heads=4, n_wheels=2)
-    assert agv.zero_command() == Command((), (0.0, 0.0)) and agv.zero_command().is_zero
-    agv.check_command(Command((), (1.0, -1.0)))
-    with pytest.raises(HalConfigError, match="2 wheels"):
-        agv.check_command(Command((), (1.0,)))
-    assert not Command((0.0, 1.0)).is_zero
+    with pytest.raises(HalConfigError, match=r"wheel_speed_rad_s\[0\]"):
+        AgvCommand((math.inf, 0.0))
+    with pytest.raises(HalConfigError, match=r"wheel_speed_rad_s has 1 entries: expected 2"):
+        AgvCommand((1.0,))  # type: ignore[arg-type]
+    agv = AgvShape()
+    assert agv.zero_command() == AgvCommand((0.0, 0.0)) and agv.zero_command().is_zero
+    agv.check_command(AgvCommand((1.0, -1.0)))
+    with pytest.raises(HalConfigError, match="takes an AgvCommand"):
+        agv.check_command(Command((1.0, -1.0)))
+    arm = PlantShape(n_joints=3)
+    assert arm.zero_command() == Command((0.0, 0.0, 0.0)) and arm.zero_command().is_zero
+    with pytest.raises(HalConfigError, match="has 3 joints"):
+        arm.check_command(Command((1.0,)))
+    with pytest.raises(HalConfigError, match="takes a Command"):
+        arm.check_command(AgvCommand((0.0, 0.0)))
+    assert not Command((0.0, 1.0)).is_zero and not AgvCommand((0.0, 1.0)).is_zero

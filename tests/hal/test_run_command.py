@@ -99,7 +99,7 @@ def test_signal_in_a_paced_run_writes_zero_and_keeps_the_log(
     arrays, meta = load_log(log)
     assert meta["outcome"] == outcome and meta["complete"] is True
     assert meta["zero_written"] is True
-    assert meta["last_command"] == {"torque_nm": [0.0, 0.0, 0.0], "wheel_velocity_rad_s": []}
+    assert meta["last_command"] == {"torque_nm": [0.0, 0.0, 0.0]}   # the arm's record
     n = meta["rows"]
     assert n >= 1000 and len(arrays["t_s"]) == n
     assert np.all(np.isfinite(arrays["q_rad"])) and np.all(np.isfinite(arrays["torque_nm"]))
