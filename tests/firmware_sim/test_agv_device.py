@@ -161,3 +161,45 @@ def test_agv_cli_errors_exit_2_before_any_io(extra: list[str], message: str,
 def test_arm_cli_refuses_agv_options(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["firmware", "--slcan-pty", "--track", "t.json"]) == 2
     assert "--track is an AGV option" in capsys.readouterr().err
+
+
+def test_one_head_sample_type_from_the_head_model_to_the_navigator(manifest: Path) -> None:
+    """The head model's samples cross READING_HEADS and the host's record unchanged: the
+    same NamedTuple, ints all the way, converted only to and from bits at the wire."""
+    from rtloop.agv.heads import HeadSample
+    from rtloop.agv.navigator import AgvInput
+    from rtloop.hal.agv_adapter import AgvAdapter
+    from rtloop.hal.can_agv_receive import AgvOdometry, agv_measurement, decode_state
+
+    dev, host = enabled(manifest)
+    drive(dev, host, 0.0, 30, 0.3)
+    model = dev.plant.sense().heads
+    out = frames(dev)
+    samples = [decode_state(0, out[READING_HEADS_ID]), decode_state(1, out[WHEEL_ODOMETRY_ID]),
+               decode_state(2, out[RANGE_SENSOR_ID])]
+    m = agv_measurement(samples, AgvOdometry(4096), 0.3, 1)
+    x = AgvAdapter().to_controller(m)
+    assert isinstance(x, AgvInput) and x.heads == m.heads == model
+    for heads in (model, m.heads, x.heads):
+        assert all(type(h) is HeadSample for h in heads)
+        assert all(type(v) is int for h in heads for v in h)
+
+
+def test_the_wheel_drive_limits_speed_in_m_s_per_wheel(manifest: Path) -> None:
+    dev = AgvDevice(agv_spec(manifest), DriveSettings(watchdog_s=0.05), H, 0.0,
+                    speed_limit_m_s=(0.2, 0.4))
+    assert dev.drive.profile.limit_name == "speed_limit_m_s" and dev.drive.profile.unit == "m/s"
+    host = AgvHost()
+    dev.housekeeping(0.0)
+    for req in (ControlRequest.ARM, ControlRequest.ENABLE):
+        dev.on_frame(*host.control(req), 0.0)
+    dev.on_frame(*host.wheels(0.5, -0.5), 0.0)
+    assert dev.drive.wheel_speeds_m_s(0.0) == (0.2, -0.4)
+    assert dev.drive.output_limited == (True, True) and dev.drive.counts.outputs_limited == 1
+    default = AgvDevice(agv_spec(manifest), DriveSettings(), H, 0.0)
+    vmax = default.spec.vehicle.max_wheel_speed_m_s
+    assert default.speed_limit_m_s == (vmax, vmax)            # two wheels, not three joints
+    with pytest.raises(ValueError, match=r"speed_limit_m_s = \(0.2,\): expected 2 limits > 0 "
+                                         r"m/s for AGV_DRIVE"):
+        AgvDevice(agv_spec(manifest), DriveSettings(), H, 0.0,
+                  speed_limit_m_s=(0.2,))  # type: ignore[arg-type]

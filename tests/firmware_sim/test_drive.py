@@ -186,6 +186,14 @@ def test_torque_clamp_sets_limited_flags() -> None:
     assert drive.torque_limited == (True, False, False)
     drive.on_frame(*host.torque((1.0, 1.0, 1.0)), 0.001)
     assert drive.torque_limited == (False, False, False)
+    assert drive.profile.limit_name == "torque_limit_nm" and drive.profile.unit == "N m"
+    assert drive.counts.outputs_limited == drive.counts.torque_limited == 1
+
+
+def test_a_limit_of_the_wrong_length_names_the_profiles_limit() -> None:
+    with pytest.raises(ValueError, match=r"torque_limit_nm = \(1.0, 1.0\): expected 3 limits "
+                                         r"> 0 N m for ARM_DRIVE"):
+        ArmDrive(DriveSettings(), 0.0, limits=(1.0, 1.0))
 
 
 def test_estop_from_any_state_latches_until_clear() -> None:
