@@ -5,7 +5,8 @@ in :meth:`DriveUnit.tick`, and :meth:`DriveUnit.outputs` is what the power stage
 a given time (joint torques for the arm, wheel surface speeds for the AGV). Which frames the
 unit speaks, what its outputs are and what their clamp is called is its :class:`DriveProfile`
 (``ARM_PROFILE``: three torques, ``torque_limit_nm``; ``AGV_PROFILE``: two wheel speeds,
-``speed_limit_m_s``); ``ArmDrive`` is the unit with the arm's profile. States are the DBC ``NodeState`` table::
+``speed_limit_m_s``); ``ArmDrive`` is the unit with the arm's profile. States are the DBC
+``NodeState`` table::
 
     INIT --boot--> IDLE --ARM--> ARMED --ENABLE--> ACTIVE
     IDLE/ARMED/ACTIVE --DISABLE--> IDLE
