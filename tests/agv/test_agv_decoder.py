@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from agv_strategies import Walk, sample_walk, tracks, walk_from_moves, walks
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from rtloop.agv.decoder import NO_POSITION, DecoderState, DecoderStatus, SerialDecoder
@@ -41,6 +41,7 @@ def test_clean_random_walk_reports_only_true_positions(data: st.DataObject) -> N
 def test_monotone_run_locks_exactly_after_n_plus_k_bits(track: Track, k: int, d: int,
                                                         frac: float) -> None:
     n = track.n
+    assume(track.closed or track.cells >= n + k + 1)  # an open track too short for the run
     start = int(frac * track.cells) if track.closed else (
         int(frac * (track.cells - n - k)) if d == 1 else track.cells - int(frac * (track.cells - n - k)))
     walk = walk_from_moves(track, start, [d] * (n + k))
