@@ -63,7 +63,7 @@ def controlled_loop(log: Path | None) -> dict[str, Any]:
     adapter = ArmAdapter(config.controller.setpoint_rad, config.robot.params.link_lengths_m)
     spec = RunSpec(URL, LoopSettings(PERIOD_S, DURATION_S, late_threshold_s=LATE_S),
                    stepped=False, log_path=log, realtime=RT)
-    r = run_session(spec, ctrl, adapter, config)
+    r = run_session(spec, ctrl, adapter)  # the default plant is the paper arm of load_config()
     t = r.timing
     out: dict[str, Any] = _figures(r.arrays["lateness_s"], t["skipped_deadlines"])
     out.update(overruns=t["overruns"], outcome=r.loop.outcome.value,

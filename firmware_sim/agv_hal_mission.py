@@ -83,7 +83,7 @@ def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None,
     from rtloop.hal.url import open_backend
 
     clock: Clock = PacedClock() if paced else SteppedClock()
-    backend = open_backend(url, clock)
+    backend = open_backend(url, clock, device="agv", command="rtloop agv drive")
     with backend:
         sim = getattr(backend, "mission", None)
         plant = sim.plant if sim is not None else truth

@@ -19,6 +19,21 @@ Lifecycle (after ros2_control's hardware components)::
 
 Subclasses implement the ``_on_*`` hooks, ``_read`` and ``_write``; they never change
 ``state`` themselves.
+
+Construction (what ``hal.url.open_backend`` relies on, for every registered class):
+
+- ``parse_url(parsed) -> settings`` (classmethod): the URL's options as the backend's own
+  frozen, validated settings; no I/O. The settings carry everything the backend needs
+  (robot and track data included): a backend never receives the project's configuration.
+- ``with_plant(settings, plant) -> settings`` (classmethod): the settings with the data of a
+  simulated plant (``hal.sim.SimArm`` for ``sim://tomei3``); a backend that drives a real
+  device has its own plant and returns ``settings`` unchanged.
+- ``cls(settings, clock)``: the backend UNCONFIGURED; no I/O (files and links are opened by
+  ``configure()``).
+- Class attributes: ``DEVICE`` (``"arm"`` or ``"agv"``: what the commands check before any
+  I/O), ``STEPPED_BY_DEFAULT`` (True for an in-process simulation, run as fast as possible
+  on a stepped clock; False for a device on a bus, which runs in real time), ``SHAPE`` and
+  ``GRAMMAR``.
 """
 
 from __future__ import annotations
@@ -28,9 +43,15 @@ import weakref
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from types import TracebackType
+from typing import ClassVar, Protocol
 
+from rtloop.hal.clock import Clock
 from rtloop.hal.errors import HalError, HalFaultError, HalStateError
 from rtloop.hal.records import Command, Measurement, PlantShape
+from rtloop.hal.url_options import ParsedUrl
+
+#: the devices a backend can drive, and how messages name them
+DEVICES: dict[str, str] = {"arm": "the arm", "agv": "the AGV"}
 
 
 class State(enum.Enum):
@@ -49,15 +70,41 @@ def open_backends() -> list[Backend]:
     return [b for b in _OPEN if b.state is not State.FINALIZED]
 
 
+class BackendSettings(Protocol):
+    """What every backend's settings record offers: the URL it stands for, in messages."""
+
+    @property
+    def description(self) -> str: ...
+
+
 class Backend(ABC):
-    """Base class of every HAL backend; see the module docstring for the lifecycle."""
+    """Base class of every HAL backend; see the module docstring for construction and
+    the lifecycle."""
 
     #: URL grammar of this backend, restated in every URL error.
-    GRAMMAR: str = ""
+    GRAMMAR: ClassVar[str] = ""
+    #: the device this backend drives, a key of DEVICES
+    DEVICE: ClassVar[str] = ""
+    #: True: an in-process simulation, stepped clock by default; False: paced (a device)
+    STEPPED_BY_DEFAULT: ClassVar[bool] = False
+    #: what the plant has (joints, heads, wheels)
+    SHAPE: ClassVar[PlantShape]
 
-    def __init__(self, shape: PlantShape, description: str) -> None:
-        self.shape = shape
-        self.description = description
+    @classmethod
+    @abstractmethod
+    def parse_url(cls, parsed: ParsedUrl) -> BackendSettings:
+        """The backend's validated settings for ``parsed``; HalConfigError, no I/O."""
+
+    @classmethod
+    def with_plant(cls, settings: BackendSettings, plant: object) -> BackendSettings:
+        """``settings`` with a simulated plant's data; a real device has its own plant."""
+        return settings
+
+    def __init__(self, settings: BackendSettings, clock: Clock) -> None:
+        self.settings = settings
+        self.clock = clock
+        self.shape = self.SHAPE
+        self.description = settings.description
         self.state = State.UNCONFIGURED
         self.fault_reason: str | None = None
 

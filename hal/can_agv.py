@@ -12,36 +12,31 @@ Grammar (the CAN options of ``hal.can_settings``, plus)::
                        ``VehicleConfig.encoder_counts_per_rev``)
 
 ``CanAgvBackend`` is ``hal.can_backend.CanBackend`` (lifecycle, heartbeats, polling, safe
-output, faults, log) with the AGV's frames: CONTROL to AGV_DRIVE, ``write()`` sends WHEEL_CMD
-from ``Command.wheel_velocity_rad_s`` times ``wheel_radius_m`` (saturated to the wire's
-+-32.767 m/s, counted as ``torque_saturated``), ``read()`` returns READING_HEADS,
-WHEEL_ODOMETRY and RANGE_SENSOR as one ``Measurement`` (``hal.can_agv_receive``). The plant
-shape is 2 joints (the wheels), 4 heads, 2 wheels. The safe output is both wheels at zero
-speed, then DISABLE.
+output, faults, log) with the AGV's profile :data:`AGV_PROFILE` (``hal.can_profile``):
+CONTROL to AGV_DRIVE, ``write()`` sends WHEEL_CMD from ``Command.wheel_velocity_rad_s`` times
+``wheel_radius_m`` (saturated to the wire's +-32.767 m/s, counted as ``torque_saturated``),
+``read()`` returns READING_HEADS, WHEEL_ODOMETRY and RANGE_SENSOR as one ``Measurement``
+(``hal.can_agv_receive``). The plant shape is 2 joints (the wheels), 4 heads, 2 wheels. The
+safe output is the shape's zero command (both wheels at zero speed), then DISABLE.
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, fields
 from typing import Any
 
 from rtloop.hal.can_agv_receive import AGV_FRAMES, STATE_NAMES, AgvOdometry, agv_measurement
-from rtloop.hal.can_receive import CycleReceiver
-from rtloop.hal.can_backend import FIRST_SAMPLE_TIMEOUT_S, CanBackend, _NoSample
-from rtloop.hal.can_faults import FaultKind, can_error
+from rtloop.hal.can_backend import CanBackend
+from rtloop.hal.can_profile import CanProfile, MeasurementBuilder
 from rtloop.hal.can_settings import GRAMMAR, CanSettings, parse_can_url
-from rtloop.hal.clock import Clock
 from rtloop.hal.errors import HalConfigError
 from rtloop.hal.records import Command, Measurement, PlantShape
-from rtloop.hal.url import Options, ParsedUrl
+from rtloop.hal.url_options import Options, ParsedUrl
 from rtloop.hal.wire import (
-    AGV_HEARTBEAT_ID,
     WHEEL_CMD_ID,
     ControlTarget,
     encode_wheel_command,
     frame_spec,
-    next_counter,
 )
 
 AGV_GRAMMAR = (GRAMMAR + "; with plant=agv (the AGV base): wheel_radius_m=R (0.001..10 m, "
@@ -62,15 +57,10 @@ class AgvCanSettings(CanSettings):
     wheel_radius_m: float = DEFAULT_WHEEL_RADIUS_M
 
 
-def is_agv_url(parsed: ParsedUrl) -> bool:
-    """True if the CAN URL selects the AGV base (``plant=agv``)."""
-    return ("plant", "agv") in parsed.options
-
-
 def parse_agv_url(parsed: ParsedUrl) -> AgvCanSettings:
     """AgvCanSettings from a split CAN URL with ``plant=agv``; HalConfigError on a bad option."""
     o = Options(parsed, AGV_GRAMMAR)
-    plant = o._get("plant")  # noqa: SLF001 - a text option
+    plant = o.text("plant")
     if plant != "agv":
         raise o.error(f"plant={plant!r}: expected plant=agv (omit it for the arm drive)")
     radius = o.number("wheel_radius_m", DEFAULT_WHEEL_RADIUS_M, 0.001, 10.0, "m")
@@ -95,91 +85,45 @@ def wheel_speeds_m_s(command: Command, radius_m: float) -> tuple[tuple[float, fl
     return (sl, sr), (sl, sr) != (left, right)
 
 
+def encode_agv_command(settings: AgvCanSettings, command: Command, counter: int
+                       ) -> tuple[bytes, bool]:
+    """WHEEL_CMD of ``command`` (surface speeds, saturated to the wire; True if clipped)."""
+    (left, right), clipped = wheel_speeds_m_s(command, settings.wheel_radius_m)
+    return encode_wheel_command(left, right, counter), clipped
+
+
+def agv_measurements(settings: AgvCanSettings) -> MeasurementBuilder:
+    """The AGV's builder for one session: its own tick unwrapping from the first frame."""
+    odometry = AgvOdometry(settings.counts_per_rev)
+
+    def build(samples: list[Any], stamp_s: float, sequence: int) -> Measurement:
+        return agv_measurement(samples, odometry, stamp_s, sequence)
+    return build
+
+
+def _no_sample_fault(samples: list[Any]) -> str | None:
+    return None  # the AGV's cyclic frames carry no fault bit: AGV_FAULT reports faults
+
+
+def _never_limited(samples: list[Any]) -> bool:
+    return False  # WHEEL_ODOMETRY has no limited bit
+
+
+AGV_PROFILE = CanProfile(
+    device="agv", shape=AGV_SHAPE, control_target=ControlTarget.AGV_DRIVE,
+    heartbeat_name="AGV_HEARTBEAT", state_names=STATE_NAMES,
+    frames=lambda settings: AGV_FRAMES, command_id=WHEEL_CMD_ID,
+    encode_command=encode_agv_command, measurements=agv_measurements,
+    sample_fault=_no_sample_fault, drive_limited=_never_limited)
+
+
 class CanAgvBackend(CanBackend):
-    """The AGV base on a CAN bus (see the module docstring)."""
+    """The AGV base on a CAN bus: the CAN backend with the AGV's profile (module docstring)."""
 
     GRAMMAR = AGV_GRAMMAR
-    CONTROL_TARGET = ControlTarget.AGV_DRIVE
+    PROFILE = AGV_PROFILE
     settings: AgvCanSettings
 
     @classmethod
     def parse_url(cls, parsed: ParsedUrl) -> AgvCanSettings:
         return parse_agv_url(parsed)
-
-    def __init__(self, settings: AgvCanSettings, clock: Clock, config: Any = None) -> None:
-        super().__init__(settings, clock, config)
-        self.shape = AGV_SHAPE
-
-    def _reset_session(self) -> None:
-        super()._reset_session()
-        self._rx = CycleReceiver(self.description, AGV_FRAMES, self.settings.max_delta_counter,
-                                 self.stats)
-        self._odometry = AgvOdometry(self.settings.counts_per_rev)
-        self._held = (0.0, 0.0)
-
-    # --- I/O ---------------------------------------------------------------------------
-    def _write(self, command: Command) -> None:
-        speeds, clipped = wheel_speeds_m_s(command, self.settings.wheel_radius_m)
-        if clipped:
-            self.stats.torque_saturated += 1
-        self._guard(lambda: self._send_torque(speeds))
-
-    def _measurement(self, samples: list[Any], stamp: float) -> Measurement:
-        if None in samples:                       # stale or none yet: as the arm
-            return super()._measurement(samples, stamp)
-        self._sequence += 1
-        self._last = agv_measurement(samples, self._odometry, stamp, self._sequence)
-        return self._last
-
-    # --- frames the arm's code sends to ARM_DRIVE ------------------------------------------
-    def _send_torque(self, torques: tuple[float, ...]) -> None:
-        """Send WHEEL_CMD (left, right m/s). The base class's stop passes the arm's zero
-        torque tuple: for the AGV any all-zero tuple is both wheels stopped."""
-        if len(torques) != 2:
-            if any(torques):
-                raise HalConfigError(f"wheel speeds {torques!r}: expected (left, right) m/s")
-            torques = (0.0, 0.0)
-        link = self._link
-        assert link is not None
-        link.send(WHEEL_CMD_ID, encode_wheel_command(torques[0], torques[1], self._tx_torque))
-        self._tx_torque = next_counter(self._tx_torque)
-        self.stats.frames_sent += 1
-        self._held = torques
-        self._sent_since_read = True
-
-    # --- configure helpers (messages name the AGV's frames) ------------------------------
-    def _wait_for_heartbeat(self, limit_s: float) -> None:
-        end = time.monotonic() + limit_s
-        link = self._link
-        assert link is not None
-        while self.stats.heartbeats == 0:
-            left = end - time.monotonic()
-            if left <= 0.0:
-                raise can_error(self.description, FaultKind.NO_HEARTBEAT,
-                                f"no AGV_HEARTBEAT (0x{AGV_HEARTBEAT_ID:03X}) within "
-                                f"heartbeat_ms={limit_s * 1e3:g}: is the AGV on the bus?")
-            msg = link.recv(min(left, 0.05))
-            if msg is not None:
-                self.stats.frames_received += 1
-                fault = self._rx.system_frame(link, msg, active=False)
-                if fault is not None:
-                    raise fault
-
-    def _first_sample(self) -> None:
-        """Poll until one complete, fresh AGV state arrives (the base answers)."""
-        limit = max(FIRST_SAMPLE_TIMEOUT_S, self._deadline_s)
-        end = time.monotonic() + limit
-        wait = max(self._deadline_s, 0.01)
-        while True:
-            try:
-                self._send_torque((0.0, 0.0))
-                self.stats.polls += 1
-                self._collect(wait)
-                self._sent_since_read = False
-                return
-            except _NoSample:
-                if time.monotonic() >= end:
-                    raise can_error(
-                        self.description, FaultKind.RX_FAILED,
-                        f"no complete AGV state ({STATE_NAMES}) within {limit:g} s of "
-                        "polling: is the AGV on the bus and answering?") from None

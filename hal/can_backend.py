@@ -1,8 +1,16 @@
-"""``socketcan://``, ``virtual://``, ``slcan://`` - the 3-joint arm drive on a CAN bus.
+"""``socketcan://``, ``virtual://``, ``slcan://`` - a drive unit on a CAN bus (the arm's by default).
+
+One backend for every device: :class:`CanBackend` runs the lifecycle and the cycle below,
+and its class attribute ``PROFILE`` (``hal.can_profile.CanProfile``) says which device: the
+arm's drive unit (``ARM_PROFILE``, this class) or the AGV base (``hal.can_agv.CanAgvBackend``,
+``plant=agv``). Below, "the drive" is the profile's device, "TORQUE_CMD" its command frame and
+"JOINTn_STATE" its state frames (the AGV's: WHEEL_CMD; READING_HEADS, WHEEL_ODOMETRY,
+RANGE_SENSOR).
 
 The URL grammar is in ``hal.can_settings`` (``GRAMMAR``); frames are those of
-docs/wire-protocol.md (``hal.wire``). Modules: ``hal.can_settings`` (URL grammar), ``hal.can_link`` (python-can: the only module
-importing ``can``), ``hal.can_receive`` (the receive half of a cycle), ``hal.can_faults``.
+docs/wire-protocol.md (``hal.wire``). Modules: ``hal.can_settings`` (URL grammar),
+``hal.can_link`` (python-can: the only module importing ``can``), ``hal.can_receive`` (the
+receive half of a cycle), ``hal.can_profile`` (device profiles), ``hal.can_faults``.
 
 Lifecycle (``hal.backend``):
 
@@ -17,7 +25,7 @@ Lifecycle (``hal.backend``):
 
 One cycle (the loop calls ``read()`` then ``write()``):
 
-- ``write(command)`` saturates the torques to the wire range (counted as ``torque_saturated``:
+- ``write(command)`` saturates the command to the wire range (counted as ``torque_saturated``:
   the transient of a large step is clipped at +-3276.7 N m, not refused), encodes TORQUE_CMD
   with the next alive counter and sends it at once (never waits for room: a full transmit
   queue is the fault TX_BUFFER_FULL).
@@ -52,32 +60,28 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import asdict
-from typing import Any
+from typing import Any, ClassVar
 
 from rtloop.hal.backend import Backend, State
 from rtloop.hal.can_faults import CanFaultError, FaultKind, can_error
 from rtloop.hal.can_link import CanLink
-from rtloop.hal.can_receive import N_JOINTS, CanCounters, CycleReceiver, arm_frames
+from rtloop.hal.can_profile import ARM_PROFILE, CanProfile
+from rtloop.hal.can_receive import CanCounters, CycleReceiver
 from rtloop.hal.can_settings import GRAMMAR, CanSettings, parse_can_url
 from rtloop.hal.clock import Clock
 from rtloop.hal.errors import HalError
-from rtloop.hal.records import Command, Measurement, PlantShape
-from rtloop.hal.url import ParsedUrl
+from rtloop.hal.records import Command, Measurement
+from rtloop.hal.url_options import ParsedUrl
 from rtloop.hal.wire import (
-    ARM_HEARTBEAT_ID,
     CONTROL_ID,
     HOST_HEARTBEAT_ID,
-    TORQUE_CMD_ID,
     ControlRequest,
-    ControlTarget,
     FaultCode,
     NodeState,
     encode_control,
     encode_heartbeat,
-    encode_torque_command,
     frame_spec,
     next_counter,
-    saturate_torques_nm,
 )
 
 CONTROL_GAP_S = frame_spec("CONTROL").min_gap_ms * 1e-3
@@ -86,40 +90,40 @@ FIRST_SAMPLE_TIMEOUT_S = 2.0
 
 
 class CanBackend(Backend):
-    """The arm drive on a CAN bus (see the module docstring)."""
+    """A drive unit on a CAN bus, the one of ``PROFILE`` (see the module docstring)."""
 
     GRAMMAR = GRAMMAR
-    CONTROL_TARGET = ControlTarget.ARM_DRIVE  # the unit CONTROL frames address
+    DEVICE = ARM_PROFILE.device
+    STEPPED_BY_DEFAULT = False
+    SHAPE = ARM_PROFILE.shape
+    PROFILE: ClassVar[CanProfile] = ARM_PROFILE
+    settings: CanSettings
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """A device's backend is this class with another PROFILE: DEVICE and SHAPE follow."""
+        super().__init_subclass__(**kwargs)
+        cls.DEVICE = cls.PROFILE.device
+        cls.SHAPE = cls.PROFILE.shape
 
     @classmethod
     def parse_url(cls, parsed: ParsedUrl) -> CanSettings:
-        if any(key == "plant" for key, _ in parsed.options):  # the AGV base: hal.can_agv
-            from rtloop.hal.can_agv import parse_agv_url
-            return parse_agv_url(parsed)
         return parse_can_url(parsed)
 
-    def __new__(cls, settings: CanSettings, clock: Clock, config: Any = None) -> CanBackend:
-        if cls is CanBackend and getattr(settings, "plant", None) == "agv":
-            from rtloop.hal.can_agv import CanAgvBackend
-            cls = CanAgvBackend
-        return super().__new__(cls)
-
-    def __init__(self, settings: CanSettings, clock: Clock, config: Any = None) -> None:
-        super().__init__(PlantShape(n_joints=N_JOINTS), settings.description)
-        self.settings = settings
-        self.clock = clock
-        self.config = config
+    def __init__(self, settings: CanSettings, clock: Clock) -> None:
+        super().__init__(settings, clock)
         self._deadline_s = settings.deadline_s(clock.paced)
         self._link: CanLink | None = None
         self._reset_session()
 
     def _reset_session(self) -> None:
         self.stats = CanCounters()
-        s = self.settings
-        self._rx = CycleReceiver(self.description, arm_frames(s.counts_per_rev),
-                                 s.max_delta_counter, self.stats)
-        self._tx_torque = self._tx_control = self._tx_heartbeat = 0
-        self._held: tuple[float, ...] = (0.0,) * N_JOINTS
+        s, p = self.settings, self.PROFILE
+        self._rx = CycleReceiver(self.description, p.frames(s), s.max_delta_counter,
+                                 self.stats)
+        self._build: Callable[[list[Any], float, int], Measurement] = p.measurements(s)
+        self._tx_command = self._tx_control = self._tx_heartbeat = 0
+        self._zero = p.shape.zero_command()
+        self._held: Command = self._zero
         self._sent_since_read = False
         self._enabled = False
         self._last: Measurement | None = None
@@ -140,7 +144,7 @@ class CanBackend(Backend):
 
     # --- public diagnostics ------------------------------------------------------------
     def counters(self) -> dict[str, int]:
-        """Frame counters for the run summary (joint-state E2E totals over the 3 joints)."""
+        """Frame counters for the run summary (state-frame E2E totals over the streams)."""
         return asdict(self.stats) | self._rx.e2e_counts()
 
     # --- lifecycle hooks ---------------------------------------------------------------
@@ -163,7 +167,7 @@ class CanBackend(Backend):
             raise CanFaultError(self.description, FaultKind.DEVICE_FAULT,
                                 f"the drive reports {self.device_fault.name} latched; clear it "
                                 "on the drive (CONTROL CLEAR_FAULT) before activating")
-        self._held = (0.0,) * N_JOINTS
+        self._held = self._zero
         link = self._link
         assert link is not None
         # states that piled up while nobody read (a paced drive streams them) are stale: drop
@@ -191,12 +195,7 @@ class CanBackend(Backend):
 
     # --- I/O -----------------------------------------------------------------------------
     def _write(self, command: Command) -> None:
-        torques = command.torque_nm
-        clipped = saturate_torques_nm(torques)
-        if clipped != torques:
-            self.stats.torque_saturated += 1
-            self.torque_limited = True
-        self._guard(lambda: self._send_torque(clipped))
+        self._guard(lambda: self._send_command(command))
 
     def _read(self) -> Measurement:
         return self._guard_read()
@@ -212,8 +211,7 @@ class CanBackend(Backend):
                 if None not in samples:  # a complete state was already waiting (sent
                     return self._measurement(samples, stamp)  # at start or on CONTROL)
                 self.stats.polls += 1
-                self._send_torque(self._held if self.state is State.ACTIVE
-                                  else (0.0,) * N_JOINTS)
+                self._send_command(self._held if self.state is State.ACTIVE else self._zero)
             self._sent_since_read = False
             return self._collect(self._deadline_s)
         except HalError:
@@ -222,7 +220,7 @@ class CanBackend(Backend):
 
     def _collect(self, wait_s: float) -> Measurement:
         samples, stamp, n_seen = self._receive(wait_s)
-        self.stats.missing += N_JOINTS - n_seen
+        self.stats.missing += len(samples) - n_seen
         return self._measurement(samples, stamp)
 
     def _receive(self, wait_s: float) -> tuple[list[Any], float, int]:
@@ -236,17 +234,15 @@ class CanBackend(Backend):
                 raise _NoSample()
             self.stats.stale_reads += 1
             return self._last.stale_copy()
-        active = self.state is State.ACTIVE
-        for s in samples:
-            if s.fault and active:
-                raise CanFaultError(self.description, FaultKind.DEVICE_FAULT,
-                                    f"JOINT{s.joint}_STATE reports the drive's Fault bit")
-        if any(s.torque_limited for s in samples):
+        p = self.PROFILE
+        if self.state is State.ACTIVE:
+            fault = p.sample_fault(samples)
+            if fault is not None:
+                raise CanFaultError(self.description, FaultKind.DEVICE_FAULT, fault)
+        if p.drive_limited(samples):
             self.stats.drive_torque_limited += 1
         self._sequence += 1
-        self._last = Measurement(stamp, tuple(s.position_rad for s in samples),
-                                 tuple(s.velocity_rad_s for s in samples), fresh=True,
-                                 sequence=self._sequence)
+        self._last = self._build(samples, stamp, self._sequence)
         return self._last
 
     # --- configure helpers -------------------------------------------------------------------
@@ -255,9 +251,11 @@ class CanBackend(Backend):
         while self.stats.heartbeats == 0:
             left = end - time.monotonic()
             if left <= 0.0:
+                p = self.PROFILE
                 raise can_error(self.description, FaultKind.NO_HEARTBEAT,
-                                f"no ARM_HEARTBEAT (0x{ARM_HEARTBEAT_ID:03X}) within "
-                                f"heartbeat_ms={limit_s * 1e3:g}: is the drive on the bus?")
+                                f"no {p.heartbeat_name} (0x{self._rx.frames.heartbeat_id:03X}) "
+                                f"within heartbeat_ms={limit_s * 1e3:g}: is "
+                                f"{self._rx.frames.noun} on the bus?")
             link = self._link
             assert link is not None
             msg = link.recv(min(left, 0.05))
@@ -268,32 +266,40 @@ class CanBackend(Backend):
                     raise fault
 
     def _first_sample(self) -> None:
-        """Poll until one complete, fresh joint state arrives (the drive answers)."""
+        """Poll until one complete, fresh state arrives (the device answers)."""
         limit = max(FIRST_SAMPLE_TIMEOUT_S, self._deadline_s)
         end = time.monotonic() + limit
         wait = max(self._deadline_s, 0.01)
         while True:
             try:
-                self._send_torque((0.0,) * N_JOINTS)
+                self._send_command(self._zero)
                 self.stats.polls += 1
                 self._collect(wait)
                 self._sent_since_read = False
                 return
             except _NoSample:
                 if time.monotonic() >= end:
+                    noun = self._rx.frames.noun
                     raise can_error(
                         self.description, FaultKind.RX_FAILED,
-                        f"no complete joint state (JOINT1..3_STATE) within {limit:g} s of "
-                        "polling: is the drive on the bus and answering?") from None
+                        f"no complete state of {noun} ({self.PROFILE.state_names}) within "
+                        f"{limit:g} s of polling: is {noun} on the bus and answering?"
+                    ) from None
 
     # --- send helpers ------------------------------------------------------------------------
-    def _send_torque(self, torques: tuple[float, ...]) -> None:
+    def _send_command(self, command: Command) -> None:
+        """Encode ``command`` (saturated to the wire, counted) and send it; it is held."""
         link = self._link
         assert link is not None
-        link.send(TORQUE_CMD_ID, encode_torque_command(torques, self._tx_torque))
-        self._tx_torque = next_counter(self._tx_torque)
+        p = self.PROFILE
+        payload, clipped = p.encode_command(self.settings, command, self._tx_command)
+        if clipped:
+            self.stats.torque_saturated += 1
+            self.torque_limited = True
+        link.send(p.command_id, payload)
+        self._tx_command = next_counter(self._tx_command)
         self.stats.frames_sent += 1
-        self._held = torques
+        self._held = command
         self._sent_since_read = True
 
     def _send_control(self, request: ControlRequest) -> None:
@@ -302,7 +308,8 @@ class CanBackend(Backend):
         gap = self._t_control + CONTROL_GAP_S - time.monotonic()
         if gap > 0.0:
             time.sleep(gap)
-        link.send(CONTROL_ID, encode_control(request, self.CONTROL_TARGET, self._tx_control))
+        link.send(CONTROL_ID, encode_control(request, self.PROFILE.control_target,
+                                             self._tx_control))
         self._t_control = time.monotonic()
         self._tx_control = next_counter(self._tx_control)
         self.stats.frames_sent += 1
@@ -316,11 +323,12 @@ class CanBackend(Backend):
         self.stats.frames_sent += 1
 
     def _safe_output(self, quiet: bool = False) -> None:
-        """Zero torque, then DISABLE; with ``quiet`` a failing send is ignored (best effort)."""
+        """The zero command, then DISABLE; with ``quiet`` a failing send is ignored (best
+        effort)."""
         if self._link is None or self._link.bus is None:
             return
         try:
-            self._send_torque((0.0,) * N_JOINTS)
+            self._send_command(self._zero)
             self._send_control(ControlRequest.DISABLE)
             self._enabled = False
         except HalError:
@@ -339,4 +347,4 @@ class CanBackend(Backend):
 
 
 class _NoSample(Exception):
-    """Internal: no complete joint state yet and no previous measurement to repeat."""
+    """Internal: no complete state yet and no previous measurement to repeat."""

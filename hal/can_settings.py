@@ -38,7 +38,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from rtloop.hal.url import Options, ParsedUrl
+from rtloop.hal.url_options import Options, ParsedUrl
 from rtloop.hal.wire import ENCODER_COUNTS_PER_REV
 
 GRAMMAR = ("socketcan://CHANNEL | virtual://NAME | slcan://PORT, then ?OPTION=VALUE&...: "
@@ -92,7 +92,7 @@ def parse_can_url(parsed: ParsedUrl) -> CanSettings:
         raise o.error(f"no channel: {parsed.scheme}:// needs {what}")
     deadline_ms = o.number("cycle_deadline_ms", None, 0.01, 5000.0, "ms")
     heartbeat_ms = o.number("heartbeat_ms", 0.0, 0.0, 60_000.0, "ms, 0 = do not wait") or 0.0
-    log = o._get("log")  # noqa: SLF001 - a string option; Options has no text accessor
+    log = o.text("log")
     log_path = None
     if log is not None:
         if not log.endswith(".log") or log == ".log":

@@ -4,16 +4,24 @@ Cycle k has the absolute deadline ``t0 + k h`` on the clock (no drift). Each cyc
 
 1. wait for the deadline (stepped clock: jump; paced clock: sleep, then spin);
 2. **read** the backend; a stale sample (``fresh`` False) or a read timeout is a stale cycle;
-3. **update**: on a fresh sample, ``controller.step(state, m, dt)`` with ``dt`` the measured
-   period (wake-up to wake-up; the nominal period on the first cycle). On a stale cycle the
+3. **update**: on a fresh sample, ``controller.step(state, m, dt)`` with ``dt`` the nominal
+   period ``LoopSettings.period_s`` (a discrete update, as Drake's: the period is a
+   parameter of the law, not a measurement; the measured wake-up to wake-up period is
+   recorded beside it as ``measured_period_s``). On a stale cycle the
    controller is not called: its state is kept (the adaptation is frozen) and the previous
    command is held, as a drive holds its last set point. After ``max_stale_cycles``
    consecutive stale cycles the loop writes zero and stops (outcome STALE);
 4. **write** the command; 5. record the row (index writes into preallocated buffers).
 
+The period is declared once, in ``LoopSettings.period_s``. A controller built for a fixed step
+exposes it as ``period_s`` (the integer controllers of ``control.fixed``); the loop refuses
+such a controller when its period differs from the loop's (``check_period``: at construction,
+before any I/O), so it is always handed the period it was built for.
+
 Overruns: when a cycle ends after the next deadline, it is counted as an overrun; the
 newest deadline already past is run at once (late, and its lateness recorded) and the older
-ones are skipped and counted, never run in a burst to catch up. Lateness
+ones are skipped and counted, never run in a burst to catch up; the controller still steps
+by one period (a fixed-step law cannot stretch its step; ``measured_period_s`` shows the gap). Lateness
 (wake-up minus deadline) and the duration of each phase are recorded for every cycle.
 
 On leaving the loop for any reason (completed, stale stop, stop request from a signal,
@@ -36,7 +44,7 @@ from typing import Any
 from rtloop.hal.adapter import Adapter
 from rtloop.hal.backend import Backend, State
 from rtloop.hal.clock import Clock
-from rtloop.hal.errors import HalError, HalTimeoutError
+from rtloop.hal.errors import HalConfigError, HalError, HalTimeoutError
 from rtloop.hal.records import Command, Measurement
 from rtloop.hal.recorder import Field, Recorder
 
@@ -99,12 +107,44 @@ class LoopResult:
     error: BaseException | None = field(default=None, repr=False)
 
 
+#: how far a fixed-step controller's period may differ from the loop's when it declares no
+#: ``period_tolerance_s`` of its own, s (float rounding of the same declared number)
+PERIOD_TOLERANCE_S = 1e-9
+
+
+def fixed_period_s(controller: Any) -> float | None:
+    """The period a controller was built for (its ``period_s``), or None if it takes any."""
+    period = getattr(controller, "period_s", None)
+    return None if period is None else float(period)
+
+
+def check_period(controller: Any, settings: LoopSettings, fix: str | None = None) -> None:
+    """Refuse a fixed-step controller built for another period than the loop's.
+
+    Raises HalConfigError (a ValueError) naming both periods and ``fix`` (how to make them
+    agree; a generic hint if None). The tolerance is the controller's ``period_tolerance_s``
+    or PERIOD_TOLERANCE_S.
+    """
+    period = fixed_period_s(controller)
+    if period is None:
+        return
+    tolerance = float(getattr(controller, "period_tolerance_s", PERIOD_TOLERANCE_S))
+    h = settings.period_s
+    if abs(period - h) <= tolerance:
+        return
+    name = getattr(controller, "name", type(controller).__name__)
+    hint = fix or f"run the loop at period_s = {period:g} s, or build {name} for {h:g} s"
+    raise HalConfigError(f"controller {name} is built for a fixed period of {period:g} s, but "
+                         f"the loop's period_s is {h:g} s (tolerance {tolerance:g} s): {hint}")
+
+
 def log_fields(adapter: Adapter, backend: Backend) -> dict[str, Field]:
     """The per-cycle signals the loop records (see docs/architecture.md)."""
     s = backend.shape
     fields: dict[str, Field] = {
         "cycle": ((), "i8"), "t_s": ((), "f8"), "deadline_s": ((), "f8"),
-        "lateness_s": ((), "f8"), "period_s": ((), "f8"), "fresh": ((), "?"),
+        "lateness_s": ((), "f8"), "period_s": ((), "f8"), "measured_period_s": ((), "f8"),
+        "fresh": ((), "?"),
         "read_s": ((), "f8"), "update_s": ((), "f8"), "write_s": ((), "f8"),
     }
     if s.n_joints:
@@ -126,6 +166,7 @@ class ControlLoop:
                  settings: LoopSettings, recorder: Recorder | None = None,
                  stop: StopFlag | None = None,
                  progress: Callable[[float], None] | None = None) -> None:
+        check_period(controller, settings)
         self.backend = backend
         self.controller = controller
         self.adapter = adapter
@@ -166,8 +207,8 @@ class ControlLoop:
             pass
 
     def _record(self, k: int, m: Measurement | None, deadline_s: float, lateness_s: float,
-                dt: float, marks: tuple[float, float, float, float], command: Command,
-                extras: tuple[float, ...]) -> None:
+                dt: float, measured_s: float, marks: tuple[float, float, float, float],
+                command: Command, extras: tuple[float, ...]) -> None:
         """Write one row of the recorder (index writes into preallocated arrays)."""
         rec = self.recorder
         i, c = rec.row, rec.cur
@@ -176,6 +217,7 @@ class ControlLoop:
         c["deadline_s"][i] = deadline_s
         c["lateness_s"][i] = lateness_s
         c["period_s"][i] = dt
+        c["measured_period_s"][i] = measured_s
         c["fresh"][i] = m is not None and m.fresh
         c["read_s"][i] = marks[1] - marks[0]
         c["update_s"][i] = marks[2] - marks[1]
@@ -219,7 +261,7 @@ class ControlLoop:
             except HalTimeoutError:
                 m = None
             p1 = perf()
-            dt = h if prev_wake != prev_wake else wake - prev_wake
+            measured = wake - prev_wake  # NaN on the first cycle: no wake-up before it
             prev_wake = wake
             if m is not None and m.fresh:
                 stale_run = 0
@@ -227,7 +269,7 @@ class ControlLoop:
                 if state is None:
                     state = ctrl.initial_state(x)
                 extras = ad.extra_values(ctrl, state)
-                out, state = ctrl.step(state, x, dt)
+                out, state = ctrl.step(state, x, h)
                 command = ad.to_command(out)
             else:
                 stale_run += 1
@@ -242,8 +284,8 @@ class ControlLoop:
             b.write(command)
             r.last_command = command
             p3 = perf()
-            self._record(k, m, deadline - t0, wake - deadline, dt, (p0, p1, p2, p3), command,
-                         extras)
+            self._record(k, m, deadline - t0, wake - deadline, h, measured, (p0, p1, p2, p3),
+                         command, extras)
             r.cycles += 1
             if last is not None and k >= last:
                 r.outcome, r.message = Outcome.COMPLETED, f"completed {r.cycles} cycles"

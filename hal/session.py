@@ -1,6 +1,7 @@
 """One run end to end: open the backend, run the loop, shut down safely, keep the log.
 
-Order: parse the URL (errors raise ``HalConfigError`` before any I/O) -> create the log ->
+Order: check the controller's period against the loop's and parse the URL, checking its
+device (errors raise ``HalConfigError`` before any I/O) -> create the log ->
 install SIGINT/SIGTERM handlers -> ``configure()`` -> real-time set-up (paced only) ->
 ``ControlLoop.run()`` -> undo the real-time set-up -> ``close()`` -> final log write ->
 restore the signal handlers. Everything from ``configure()`` on reports through
@@ -22,7 +23,15 @@ import numpy as np
 from rtloop.hal.adapter import Adapter
 from rtloop.hal.clock import Clock, PacedClock, SteppedClock
 from rtloop.hal.log import LogWriter, export_csv
-from rtloop.hal.loop import ControlLoop, LoopResult, LoopSettings, Outcome, StopFlag, log_fields
+from rtloop.hal.loop import (
+    ControlLoop,
+    LoopResult,
+    LoopSettings,
+    Outcome,
+    StopFlag,
+    check_period,
+    log_fields,
+)
 from rtloop.hal.realtime import NONE, RealtimeOptions, RealtimeSession, RtItem
 from rtloop.hal.recorder import Recorder
 from rtloop.hal.timing import timing_stats
@@ -31,6 +40,14 @@ from rtloop.hal.url import open_backend
 
 @dataclass(frozen=True)
 class RunSpec:
+    """What to run: the backend URL, the loop and the session's options.
+
+    device: the device the controller drives (``"arm"``, ``"agv"``): a URL of another device
+        is refused before any I/O; None accepts any. plant: a simulated plant's data for the
+        backend (``hal.sim.SimArm`` from ``hal.sim.arm_from_config``); None: its default.
+    command: how a refusal names the caller (``"rtloop run"``).
+    """
+
     url: str
     loop: LoopSettings
     stepped: bool = True
@@ -40,6 +57,9 @@ class RunSpec:
     spin_s: float = 300e-6
     flush_every_s: float = 1.0
     meta: dict[str, Any] = field(default_factory=dict)
+    device: str | None = None
+    plant: Any = None
+    command: str = "this command"
 
 
 @dataclass
@@ -71,12 +91,17 @@ def stop_on_signals(stop: StopFlag) -> Iterator[bool]:
             signal.signal(s, h)
 
 
-def run_session(spec: RunSpec, controller: Any, adapter: Adapter, config: Any = None,
+def run_session(spec: RunSpec, controller: Any, adapter: Adapter, *,
                 progress: Callable[[float], None] | None = None,
                 on_start: Callable[[list[RtItem]], None] | None = None) -> SessionResult:
-    """Run ``controller`` over ``spec.url``; see the module docstring for the sequence."""
+    """Run ``controller`` over ``spec.url``; see the module docstring for the sequence.
+
+    The robot data of a simulated plant travel in ``spec.plant``, never as a configuration.
+    """
+    check_period(controller, spec.loop)
     clock: Clock = SteppedClock() if spec.stepped else PacedClock(spec.spin_s)
-    backend = open_backend(spec.url, clock, config)
+    backend = open_backend(spec.url, clock, spec.device, plant=spec.plant,
+                           command=spec.command)
     recorder = Recorder(log_fields(adapter, backend))
     meta = dict(spec.meta, url=spec.url, stepped=spec.stepped, loop=asdict(spec.loop),
                 backend=backend.description)

@@ -3,13 +3,14 @@
 Grammar::
 
     sim://MODEL[?OPTION=VALUE[&OPTION=VALUE...]]
-      MODEL             tomei3 (the 3-joint arm of Tomei's case study)
-      payload_kg        true payload, kg, >= 0 (default: [robot] payload_kg of the config)
+      MODEL             tomei3 (the 3-joint arm of Tomei's case study; sim://agv is the
+                        AGV, hal.sim_agv)
+      payload_kg        true payload, kg, >= 0 (default: the arm's, SimArm.payload_kg)
       q_init            start at rest here: three comma-separated angles, rad
       initial_error_mm  or start at rest at q0 - delta (1, 1, 1), delta chosen for this
-                        end-effector distance to the set point q0 of the config, mm
+                        end-effector distance to the arm's set point q0, mm
                         (default: start at rest at q0)
-      step_s            longest RK4 step, s (default: [simulation] period_s / substeps)
+      step_s            longest RK4 step, s (default: the arm's, SimArm.step_s)
       counts_per_rev    encoder counts per revolution, 0 = ideal (default 0)
       noise_rad         position noise standard deviation, rad (default 0)
       noise_rad_s       velocity noise standard deviation, rad/s (default 0)
@@ -26,31 +27,80 @@ clock's ``now()`` with the held torque, then samples; ``write()`` integrates to 
 with the old torque, then holds the new one (ZOH). With the stepped clock the sample at t_k
 and the torque held over [t_k, t_k + h) are exactly those of the in-process simulation.
 While INACTIVE the brake holds the arm; ``deactivate()`` zeroes the torque and engages it.
+
+Robot data: the plant is :class:`SimArm` (parameters, true payload, the set point that
+``initial_error_mm`` is measured from, the RK4 step), carried in ``SimSettings.arm``. The
+default is the paper's arm; a caller with a project configuration builds the record with
+:func:`arm_from_config` and passes it to ``open_backend(..., plant=arm)``. The backend never
+sees the configuration itself.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 from rtloop.control.casestudy import initial_offset_rad
-from rtloop.control.config import Config, load_config
+from rtloop.control.tomei3 import ArmParameters, Tomei3
 from rtloop.firmware_sim.encoder import JointSensor
 from rtloop.firmware_sim.plant import ArmPlant
 from rtloop.hal.backend import Backend
 from rtloop.hal.clock import Clock
-from rtloop.hal.errors import HalConnectionError
+from rtloop.hal.errors import HalConfigError, HalConnectionError
 from rtloop.hal.records import Command, Measurement, PlantShape
-from rtloop.hal.url import Options, ParsedUrl
+from rtloop.hal.url_options import Options, ParsedUrl
+
+if TYPE_CHECKING:
+    from rtloop.control.config import Config
 
 GRAMMAR = ("sim://tomei3[?payload_kg=KG][&q_init=RAD,RAD,RAD | &initial_error_mm=MM]"
            "[&step_s=S][&counts_per_rev=N][&noise_rad=STD][&noise_rad_s=STD][&seed=N]"
            "[&stale_at_s=S[&stale_cycles=N]][&fail_at_s=S]")
 MODELS = ("tomei3",)
+PAPER_SETPOINT_RAD = (0.0, math.pi / 4, -math.pi / 2)  # Section VI: q0 = (0, pi/4, -pi/2)
+
+
+@dataclass(frozen=True)
+class SimArm:
+    """The simulated arm's robot data; the defaults are the paper's arm (Section VI).
+
+    params: Table I's payload-affine parameters and the link lengths.
+    payload_kg: the true payload, kg (a URL's ``payload_kg`` overrides it).
+    setpoint_rad: the set point q0 that ``initial_error_mm`` is measured from.
+    step_s: the longest RK4 step, s (the paper: one step per 1 ms period).
+    """
+
+    params: ArmParameters = field(default_factory=ArmParameters)
+    payload_kg: float = 5.0
+    setpoint_rad: tuple[float, ...] = PAPER_SETPOINT_RAD
+    step_s: float = 1e-3
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.payload_kg) and 0.0 <= self.payload_kg <= 1e3):
+            raise HalConfigError(f"SimArm.payload_kg = {self.payload_kg!r}: expected 0..1000 kg")
+        if len(self.setpoint_rad) != 3 or not all(math.isfinite(q) for q in self.setpoint_rad):
+            raise HalConfigError(f"SimArm.setpoint_rad = {self.setpoint_rad!r}: expected three "
+                                 "finite angles in rad")
+        if not (math.isfinite(self.step_s) and 1e-7 <= self.step_s <= 0.1):
+            raise HalConfigError(f"SimArm.step_s = {self.step_s!r}: expected 1e-7..0.1 s")
+
+    def plant(self, payload_kg: float | None = None) -> Tomei3:
+        """The arm's dynamics with its payload, or with ``payload_kg``."""
+        return Tomei3(self.payload_kg if payload_kg is None else payload_kg, self.params)
+
+
+def arm_from_config(config: Config) -> SimArm:
+    """The simulated arm of a project configuration: [robot] parameters and payload_kg,
+    [controller] setpoint_rad, and [simulation] period_s / substeps as the RK4 step."""
+    sim = config.simulation
+    return SimArm(config.robot.params, config.robot.payload_kg,
+                  tuple(config.controller.setpoint_rad), sim.period_s / sim.substeps)
 
 
 @dataclass(frozen=True)
 class SimSettings:
-    """Validated ``sim://`` options; None means "from the configuration"."""
+    """Validated ``sim://`` options; None means "the arm's" (``arm``, default the paper's)."""
 
     model: str
     payload_kg: float | None = None
@@ -64,22 +114,28 @@ class SimSettings:
     stale_at_s: float | None = None
     stale_cycles: int = 0
     fail_at_s: float | None = None
+    arm: SimArm = field(default_factory=SimArm)
+
+    @property
+    def description(self) -> str:
+        return f"sim://{self.model}"
 
 
 class SimBackend(Backend):
     """The simulated arm as a HAL backend (see the module docstring)."""
 
     GRAMMAR = GRAMMAR
+    DEVICE = "arm"
+    STEPPED_BY_DEFAULT = True
+    SHAPE = PlantShape(n_joints=3)
+    settings: SimSettings
 
     @classmethod
     def parse_url(cls, parsed: ParsedUrl) -> SimSettings:
-        if parsed.target == "agv":  # the AGV model lives in hal.sim_agv
-            from rtloop.hal.sim_agv import parse_agv_url
-
-            return parse_agv_url(parsed)  # type: ignore[return-value]
         o = Options(parsed, cls.GRAMMAR)
         if parsed.target not in MODELS:
-            raise o.error(f"unknown model {parsed.target!r}: expected one of {list(MODELS)}")
+            raise o.error(f"unknown model {parsed.target!r}: expected one of {list(MODELS)} "
+                          "(or sim://agv, the AGV)")
         s = SimSettings(
             model=parsed.target,
             payload_kg=o.number("payload_kg", None, 0.0, 1e3, "kg"),
@@ -101,19 +157,16 @@ class SimBackend(Backend):
         o.finish()
         return s
 
-    def __new__(cls, settings: SimSettings, clock: Clock, config: Config | None = None
-                ) -> SimBackend:
-        if not isinstance(settings, SimSettings):  # sim://agv: see hal.sim_agv
-            from rtloop.hal.sim_agv import AgvSimBackend
+    @classmethod
+    def with_plant(cls, settings: object, plant: object) -> SimSettings:
+        """``settings`` with the arm ``plant`` (a SimArm, e.g. from ``arm_from_config``)."""
+        if not isinstance(settings, SimSettings) or not isinstance(plant, SimArm):
+            raise HalConfigError(f"plant = {plant!r}: sim://tomei3 simulates a SimArm (build "
+                                 "one with hal.sim.arm_from_config(config))")
+        return replace(settings, arm=plant)
 
-            return AgvSimBackend(settings, clock, config)  # type: ignore[return-value]
-        return super().__new__(cls)
-
-    def __init__(self, settings: SimSettings, clock: Clock, config: Config | None = None) -> None:
-        super().__init__(PlantShape(n_joints=3), f"sim://{settings.model}")
-        self.settings = settings
-        self.clock = clock
-        self.config = config if config is not None else load_config()
+    def __init__(self, settings: SimSettings, clock: Clock) -> None:
+        super().__init__(settings, clock)
         self.plant: ArmPlant | None = None
         self._sensor: JointSensor | None = None
         self._last: Measurement | None = None
@@ -124,22 +177,20 @@ class SimBackend(Backend):
         self.last_command: Command | None = None
 
     def initial_position_rad(self) -> tuple[float, ...]:
-        s, c = self.settings, self.config
-        q0 = c.controller.setpoint_rad
+        s, arm = self.settings, self.settings.arm
+        q0 = arm.setpoint_rad
         if s.q_init_rad is not None:
             return s.q_init_rad
         if s.initial_error_mm:
-            delta = initial_offset_rad(q0, s.initial_error_mm, c.robot.params.link_lengths_m)
+            delta = initial_offset_rad(q0, s.initial_error_mm, arm.params.link_lengths_m)
             return tuple(x - delta for x in q0)
         return q0
 
     def _on_configure(self) -> None:
-        s, c = self.settings, self.config
-        payload = c.robot.payload_kg if s.payload_kg is None else s.payload_kg
-        step = s.step_s or c.simulation.period_s / c.simulation.substeps
+        s, arm = self.settings, self.settings.arm
         self._t_configure = self.clock.now()
-        self.plant = ArmPlant(c.robot.plant(payload), self.initial_position_rad(), step,
-                              self._t_configure)
+        self.plant = ArmPlant(arm.plant(s.payload_kg), self.initial_position_rad(),
+                              s.step_s or arm.step_s, self._t_configure)
         self._sensor = JointSensor(3, s.counts_per_rev, s.noise_rad, s.noise_rad_s, s.seed)
         self._last = None
         self._stale_reads = 0

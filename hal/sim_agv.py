@@ -16,11 +16,12 @@ sensor's reach, ``VehicleConfig.range_max_m``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from rtloop.hal.backend import Backend
 from rtloop.hal.clock import Clock
 from rtloop.hal.records import Command, HeadSample, Measurement, PlantShape
-from rtloop.hal.url import Options, ParsedUrl
+from rtloop.hal.url_options import Options, ParsedUrl
 
 GRAMMAR = ("sim://agv?track=MANIFEST[&obstacles=M,M...][&seed=N][&shape=line|bend|stadium]"
            "[&start_m=M][&wheel_error_pct=P][&wheelbase_error_pct=P][&slip_std=S][&substeps=N]")
@@ -38,14 +39,18 @@ class AgvSimSettings:
     wheelbase_error_pct: float = 2.0
     slip_std: float = 0.005
 
+    @property
+    def description(self) -> str:
+        return "sim://agv"
+
 
 def parse_agv_url(parsed: ParsedUrl) -> AgvSimSettings:
     o = Options(parsed, GRAMMAR)
-    track = o._get("track")
+    track = o.text("track")
     if not track:
         raise o.error("option 'track' (the manifest path) is required")
     obstacles: tuple[float, ...] = ()
-    text = o._get("obstacles")
+    text = o.text("obstacles")
     if text:
         try:
             obstacles = tuple(float(v) for v in text.split(","))
@@ -53,7 +58,7 @@ def parse_agv_url(parsed: ParsedUrl) -> AgvSimSettings:
             raise o.error(f"obstacles={text!r}: expected metres like 3.5,7") from None
     s = AgvSimSettings(
         track=track, obstacles_m=obstacles,
-        seed=o.integer("seed", 0, 0, 2**63 - 1, "seed"), shape=o._get("shape"),
+        seed=o.integer("seed", 0, 0, 2**63 - 1, "seed"), shape=o.text("shape"),
         start_m=o.number("start_m", 0.3, 0.0, 1e4, "m") or 0.3,
         wheel_error_pct=o.number("wheel_error_pct", 1.5, -10.0, 10.0, "%") or 0.0,
         wheelbase_error_pct=o.number("wheelbase_error_pct", 2.0, -10.0, 10.0, "%") or 0.0,
@@ -63,28 +68,39 @@ def parse_agv_url(parsed: ParsedUrl) -> AgvSimSettings:
 
 
 class AgvSimBackend(Backend):
+    """The simulated AGV as a HAL backend (see the module docstring).
+
+    The track manifest is read by ``configure()``, not by the constructor (no I/O before).
+    """
+
     GRAMMAR = GRAMMAR
+    DEVICE = "agv"
+    STEPPED_BY_DEFAULT = True
+    SHAPE = PlantShape(n_joints=2, n_heads=4, n_wheels=2)
+    settings: AgvSimSettings
 
-    def __init__(self, settings: AgvSimSettings, clock: Clock, config: object = None) -> None:
-        super().__init__(PlantShape(n_joints=2, n_heads=4, n_wheels=2), "sim://agv")
-        from rtloop.agv.manifest import load_manifest
-        from rtloop.firmware_sim.agv_mission import MissionSpec
-        from rtloop.firmware_sim.agv_vehicle import OdometryErrors
+    @classmethod
+    def parse_url(cls, parsed: ParsedUrl) -> AgvSimSettings:
+        return parse_agv_url(parsed)
 
-        self.settings, self.clock = settings, clock
-        e = settings.wheel_error_pct / 100
-        self.spec = MissionSpec(load_manifest(settings.track), None, settings.obstacles_m,
-                                shape=settings.shape, start_s_m=settings.start_m,
-                                errors=OdometryErrors(1 + e, 1 - e,
-                                                      1 + settings.wheelbase_error_pct / 100,
-                                                      settings.slip_std), seed=settings.seed)
-        self.plant = None
+    def __init__(self, settings: AgvSimSettings, clock: Clock) -> None:
+        super().__init__(settings, clock)
+        self.plant: Any = None
         self._t = 0.0
         self._seq = 0
 
     def _on_configure(self) -> None:
-        from rtloop.firmware_sim.agv_mission import Mission
+        from rtloop.agv.manifest import load_manifest
+        from rtloop.firmware_sim.agv_mission import Mission, MissionSpec
+        from rtloop.firmware_sim.agv_vehicle import OdometryErrors
 
+        s = self.settings
+        e = s.wheel_error_pct / 100
+        self.spec = MissionSpec(load_manifest(s.track), None, s.obstacles_m, shape=s.shape,
+                                start_s_m=s.start_m,
+                                errors=OdometryErrors(1 + e, 1 - e,
+                                                      1 + s.wheelbase_error_pct / 100,
+                                                      s.slip_std), seed=s.seed)
         self.mission = Mission(self.spec)  # world and plant; its navigator is unused here
         self.plant = self.mission.plant
         self._t = self.clock.now()

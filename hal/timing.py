@@ -34,7 +34,8 @@ def timing_stats(arrays: dict[str, np.ndarray], overruns: int, skipped_deadlines
     lat = arrays["lateness_s"]
     late = int(np.count_nonzero(lat > late_threshold_s))
     due = len(lat) + skipped_deadlines
-    period = arrays["period_s"][1:] if len(lat) > 1 else arrays["period_s"]
+    measured = arrays.get("measured_period_s", arrays["period_s"])  # wake-up to wake-up
+    period = measured[1:] if len(lat) > 1 else measured
     return {
         "cycles": int(len(lat)),
         "overruns": int(overruns),

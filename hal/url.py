@@ -1,173 +1,191 @@
 """Backend URLs: ``SCHEME://TARGET[?KEY=VALUE[&KEY=VALUE...]]``, parsed before any I/O.
 
-Registered schemes (each backend module states its own grammar in its header):
+The registry (:data:`REGISTRY`) has one entry per scheme and device profile (each backend
+module states its own grammar in its header)::
 
-    sim://MODEL?...                 hal.sim        the simulated plant, in-process
-    socketcan://CHANNEL?...         hal.can_backend  Linux SocketCAN (vcan0, can0)
-    virtual://NAME?...              hal.can_backend  python-can's in-process virtual bus
-    slcan://PORT?bitrate=...        hal.can_backend  serial-line CAN adapter (slcan:///dev/ttyACM0)
+    sim://tomei3?...              arm   hal.sim           the simulated arm, in-process
+    sim://agv?track=...           agv   hal.sim_agv       the simulated AGV, in-process
+    socketcan://CHANNEL?...       arm   hal.can_backend   Linux SocketCAN (vcan0, can0)
+    virtual://NAME?...            arm   hal.can_backend   python-can's in-process virtual bus
+    slcan://PORT?...              arm   hal.can_backend   serial-line CAN (slcan:///dev/ttyACM0)
+    socketcan|virtual|slcan://...?plant=agv   agv   hal.can_agv   the AGV base on CAN
 
-Backends are registered as lazily imported ``"module:Class"`` strings, so a hardware library
-(python-can) is imported only when its scheme is chosen. A backend class provides
-``parse_url(ParsedUrl) -> settings`` (a frozen dataclass, validated, no I/O) and a constructor
-``cls(settings, clock, config)``; ``open_backend`` does both and returns the backend
-UNCONFIGURED.
+A URL names its entry by the scheme (case-insensitive), the target where an entry claims
+one (``sim://agv``; any other ``sim://`` model is the arm's, which checks it) and the
+``plant`` option (absent: the arm; ``plant=agv``: the AGV base). Backends are lazily
+imported ``"module:Class"`` strings, so a hardware library (python-can) is imported only
+when its scheme is chosen. ``open_backend`` checks the device a command needs before
+importing anything, calls ``cls.parse_url(parsed)`` (validated settings, no I/O) and
+``cls(settings, clock)``, and returns the backend UNCONFIGURED (see ``hal.backend``).
 """
 
 from __future__ import annotations
 
 import importlib
-import math
 from dataclasses import dataclass
-from typing import Any
 from urllib.parse import parse_qsl, urlsplit
 
-from rtloop.hal.backend import Backend
+from rtloop.hal.backend import DEVICES, Backend, BackendSettings
 from rtloop.hal.clock import Clock, PacedClock
 from rtloop.hal.errors import HalConfigError
+from rtloop.hal.url_options import Options, ParsedUrl
 
-BACKENDS: dict[str, str] = {
-    "sim": "rtloop.hal.sim:SimBackend",
-    "socketcan": "rtloop.hal.can_backend:CanBackend",
-    "virtual": "rtloop.hal.can_backend:CanBackend",
-    "slcan": "rtloop.hal.can_backend:CanBackend",
-}
-
-GENERIC_GRAMMAR = ("SCHEME://TARGET[?KEY=VALUE[&KEY=VALUE...]] with SCHEME one of "
-                   + ", ".join(sorted(BACKENDS))
-                   + " (e.g. sim://tomei3?payload_kg=0&seed=1, socketcan://vcan0)")
+__all__ = ["BACKENDS", "REGISTRY", "Options", "ParsedUrl", "Registration", "backend_class", "open_backend",
+           "parse_url", "registration", "split_url"]
 
 
 @dataclass(frozen=True)
-class ParsedUrl:
-    """A URL split into scheme, target (host part and path) and options (in order)."""
+class Registration:
+    """One backend of the registry: how a URL names it and where its class lives.
 
-    raw: str
+    target: the URL target that names this entry (``agv`` for ``sim://agv``), or None for
+        the scheme's default entry (any other target; the backend validates it).
+    plant: the ``plant`` option that names it (``agv``), or None: the URL has no ``plant``.
+    example: a URL of this entry for messages (``sim://tomei3``).
+    """
+
     scheme: str
-    target: str
-    options: tuple[tuple[str, str], ...]
+    device: str
+    backend: str
+    example: str
+    target: str | None = None
+    plant: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.device not in DEVICES:
+            raise ValueError(f"Registration.device = {self.device!r}: expected one of "
+                             f"{sorted(DEVICES)}")
+
+
+_CAN = "rtloop.hal.can_backend:CanBackend"
+_CAN_AGV = "rtloop.hal.can_agv:CanAgvBackend"
+REGISTRY: tuple[Registration, ...] = (
+    Registration("sim", "arm", "rtloop.hal.sim:SimBackend", "sim://tomei3"),
+    Registration("sim", "agv", "rtloop.hal.sim_agv:AgvSimBackend", "sim://agv?track=MANIFEST",
+                 target="agv"),
+    Registration("socketcan", "arm", _CAN, "socketcan://CH"),
+    Registration("socketcan", "agv", _CAN_AGV, "socketcan://CH?plant=agv", plant="agv"),
+    Registration("virtual", "arm", _CAN, "virtual://NAME"),
+    Registration("virtual", "agv", _CAN_AGV, "virtual://NAME?plant=agv", plant="agv"),
+    Registration("slcan", "arm", _CAN, "slcan://PORT"),
+    Registration("slcan", "agv", _CAN_AGV, "slcan://PORT?plant=agv", plant="agv"),
+)
+
+
+#: Deprecated (read-only view kept for old callers): each scheme's default entry, the arm's.
+#: Use REGISTRY, which has every device profile; changing this dict changes nothing.
+BACKENDS: dict[str, str] = {r.scheme: r.backend for r in reversed(REGISTRY)
+                            if r.target is None and r.plant is None}
+
+
+def schemes() -> list[str]:
+    """The registered schemes, sorted."""
+    return sorted({r.scheme for r in REGISTRY})
+
+
+def _grammar() -> str:
+    return ("SCHEME://TARGET[?KEY=VALUE[&KEY=VALUE...]] with SCHEME one of "
+            + ", ".join(schemes())
+            + " (e.g. sim://tomei3?payload_kg=0&seed=1, socketcan://vcan0)")
 
 
 def split_url(url: str) -> ParsedUrl:
     """Split ``url``; raise HalConfigError if it does not follow the generic grammar."""
     if not isinstance(url, str) or "://" not in url:
-        raise HalConfigError(f"backend URL {url!r} is malformed: expected {GENERIC_GRAMMAR}")
+        raise HalConfigError(f"backend URL {url!r} is malformed: expected {_grammar()}")
     parts = urlsplit(url)
     scheme = parts.scheme.lower()
-    if scheme not in BACKENDS:
+    if scheme not in schemes():
         raise HalConfigError(f"backend URL {url!r}: unknown scheme {scheme!r}; expected "
-                             f"{GENERIC_GRAMMAR}")
+                             f"{_grammar()}")
     if parts.fragment:
         raise HalConfigError(f"backend URL {url!r}: '#' is not allowed; expected "
-                             f"{GENERIC_GRAMMAR}")
+                             f"{_grammar()}")
     try:
         pairs = parse_qsl(parts.query, keep_blank_values=True, strict_parsing=bool(parts.query))
     except ValueError as exc:
         raise HalConfigError(f"backend URL {url!r}: bad option list {parts.query!r} ({exc}); "
-                             f"expected {GENERIC_GRAMMAR}") from exc
+                             f"expected {_grammar()}") from exc
     seen: set[str] = set()
     for key, _ in pairs:
         if key in seen:
             raise HalConfigError(f"backend URL {url!r}: option {key!r} is given twice; "
-                                 f"expected {GENERIC_GRAMMAR}")
+                                 f"expected {_grammar()}")
         seen.add(key)
     return ParsedUrl(url, scheme, parts.netloc + parts.path, tuple(pairs))
 
 
-class Options:
-    """Typed access to a URL's options; ``finish()`` rejects the ones never asked for."""
-
-    def __init__(self, parsed: ParsedUrl, grammar: str) -> None:
-        self.parsed = parsed
-        self.grammar = grammar
-        self._values = dict(parsed.options)
-        self._used: set[str] = set()
-
-    def error(self, message: str) -> HalConfigError:
-        return HalConfigError(f"backend URL {self.parsed.raw!r}: {message}; grammar: "
-                              f"{self.grammar}")
-
-    def _get(self, key: str) -> str | None:
-        self._used.add(key)
-        return self._values.get(key)
-
-    def has(self, key: str) -> bool:
-        return key in self._values
-
-    def number(self, key: str, default: float | None, lo: float, hi: float,
-               unit: str) -> float | None:
-        text = self._get(key)
-        if text is None:
-            return default
-        try:
-            value = float(text)
-        except ValueError:
-            raise self.error(f"{key}={text!r} is not a number ({unit})") from None
-        if not (math.isfinite(value) and lo <= value <= hi):
-            raise self.error(f"{key}={text!r} is out of range: expected {lo:g} <= {key} <= "
-                             f"{hi:g} ({unit})")
-        return value
-
-    def integer(self, key: str, default: int, lo: int, hi: int, what: str) -> int:
-        text = self._get(key)
-        if text is None:
-            return default
-        try:
-            value = int(text)
-        except ValueError:
-            raise self.error(f"{key}={text!r} is not an integer ({what})") from None
-        if not lo <= value <= hi:
-            raise self.error(f"{key}={text!r} is out of range: expected {lo} <= {key} <= "
-                             f"{hi} ({what})")
-        return value
-
-    def vector(self, key: str, length: int, unit: str) -> tuple[float, ...] | None:
-        text = self._get(key)
-        if text is None:
-            return None
-        try:
-            values = tuple(float(x) for x in text.split(","))
-        except ValueError:
-            raise self.error(f"{key}={text!r}: expected {length} comma-separated numbers "
-                             f"({unit})") from None
-        if len(values) != length or not all(math.isfinite(v) for v in values):
-            raise self.error(f"{key}={text!r}: expected {length} finite comma-separated "
-                             f"numbers ({unit})")
-        return values
-
-    def finish(self) -> None:
-        unknown = [k for k in self._values if k not in self._used]
-        if unknown:
-            raise self.error(f"unknown option(s) {unknown}; valid options: "
-                             f"{sorted(self._used)}")
+def registration(parsed: ParsedUrl) -> Registration:
+    """The registry entry ``parsed`` names (see the module docstring); HalConfigError if none."""
+    entries = [r for r in REGISTRY if r.scheme == parsed.scheme]
+    plant = parsed.option("plant")
+    for r in entries:
+        if r.target is not None and r.target == parsed.target and r.plant == plant:
+            return r
+    for r in entries:
+        if r.target is None and r.plant == plant:
+            return r
+    choices = "; ".join(f"{r.example} for {DEVICES[r.device]}" for r in entries)
+    raise HalConfigError(f"backend URL {parsed.raw!r}: plant={plant!r} names no device of "
+                         f"{parsed.scheme}://: expected {choices}")
 
 
-def backend_class(scheme: str) -> type[Backend]:
-    """Import the backend registered for ``scheme``."""
-    module_name, _, class_name = BACKENDS[scheme].partition(":")
+def check_device(parsed: ParsedUrl, entry: Registration, device: str, command: str) -> None:
+    """Raise HalConfigError, naming URLs that fit, if ``entry`` is not a ``device`` backend."""
+    if device not in DEVICES:
+        raise ValueError(f"device = {device!r}: expected one of {sorted(DEVICES)}")
+    if entry.device == device:
+        return
+    own = [r for r in REGISTRY if r.device == device and r.scheme == parsed.scheme]
+    other = [r for r in REGISTRY if r.device == device and r.scheme != parsed.scheme]
+    fits = [r.example for r in own[:1] + other[:1]]  # the URL's own scheme first
+    label = DEVICES[device].removeprefix("the ")
+    article = "an" if label[0].lower() in "aeiou" else "a"
+    raise HalConfigError(f"{parsed.raw} is {DEVICES[entry.device]}; {command} needs "
+                         f"{article} {label} backend such as {' or '.join(fits)}")
+
+
+def backend_class(entry: Registration) -> type[Backend]:
+    """Import the backend class of a registry entry."""
+    module_name, _, class_name = entry.backend.partition(":")
     try:
         module = importlib.import_module(module_name)
     except ModuleNotFoundError as exc:
         if exc.name != module_name:
             raise
-        raise HalConfigError(f"scheme {scheme}:// is registered but its backend "
+        raise HalConfigError(f"scheme {entry.scheme}:// is registered but its backend "
                              f"{module_name} is not installed in this build") from exc
     cls: type[Backend] = getattr(module, class_name)
     return cls
 
 
-def parse_url(url: str) -> tuple[type[Backend], Any]:
-    """The backend class and its validated settings for ``url``; does no I/O."""
+def parse_url(url: str, device: str | None = None, command: str = "this command"
+              ) -> tuple[type[Backend], BackendSettings]:
+    """The backend class and its validated settings for ``url``; does no I/O.
+
+    device: the device the caller drives (``"arm"``, ``"agv"``); a URL of another device is
+        refused before its backend is imported, naming URLs that fit. None: any device.
+    command: how the refusal names the caller (``"rtloop run"``).
+    """
     parsed = split_url(url)
-    cls = backend_class(parsed.scheme)
-    return cls, cls.parse_url(parsed)  # type: ignore[attr-defined]
+    entry = registration(parsed)
+    if device is not None:
+        check_device(parsed, entry, device, command)
+    cls = backend_class(entry)
+    return cls, cls.parse_url(parsed)
 
 
-def open_backend(url: str, clock: Clock | None = None, config: Any = None) -> Backend:
+def open_backend(url: str, clock: Clock | None = None, device: str | None = None,
+                 *, plant: object = None, command: str = "this command") -> Backend:
     """Build the backend for ``url`` (UNCONFIGURED; call ``configure()`` or use ``with``).
 
     clock: the time base for stamps (and, for ``sim://``, for the plant); default paced.
-    config: the project's ``control.config.Config`` for backends that need robot data.
+    device: the device the caller drives, checked before any I/O (see :func:`parse_url`).
+    plant: a simulated plant's data (``hal.sim.SimArm``; build it from the project's
+        configuration with ``hal.sim.arm_from_config``); a real device ignores it. None: the
+        backend's default (the paper's arm).
     """
-    cls, settings = parse_url(url)
-    return cls(settings, clock or PacedClock(), config)  # type: ignore[call-arg]
+    cls, settings = parse_url(url, device, command)
+    if plant is not None:
+        settings = cls.with_plant(settings, plant)
+    return cls(settings, clock or PacedClock())

@@ -27,10 +27,11 @@ from pathlib import Path
 from rtloop.control.config import load_config
 from rtloop.control.factory import REGULATORS, make_regulator
 from rtloop.hal.adapter import ArmAdapter
-from rtloop.hal.loop import LoopSettings, Outcome
+from rtloop.hal.loop import LoopSettings, Outcome, check_period, fixed_period_s
 from rtloop.hal.realtime import RealtimeOptions, RtItem
 from rtloop.hal.report import format_summary
 from rtloop.hal.session import RunSpec, run_session
+from rtloop.hal.sim import arm_from_config
 from rtloop.hal.url import parse_url
 from rtloop.tools.progress import Progress
 
@@ -51,7 +52,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, default=5.0, metavar="S",
                    help="run length in s, 0 = until Ctrl-C (default 5)")
     p.add_argument("--period", type=float, metavar="S",
-                   help="loop period (default: [simulation] period_s of the config)")
+                   help="loop period (default: a fixed-point controller's own period, else "
+                        "[simulation] period_s of the config)")
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--stepped", dest="stepped", action="store_true", default=None,
                       help="simulated time, as fast as possible (default for sim://)")
@@ -93,8 +95,9 @@ def run(args: argparse.Namespace) -> int:
     if q0 is not None:
         config = dataclasses.replace(
             config, controller=dataclasses.replace(config.controller, setpoint_rad=q0))
-    _, settings = parse_url(args.hal)  # URL errors before anything else
-    stepped = args.stepped if args.stepped is not None else args.hal.startswith("sim:")
+    # URL and device errors before anything else: rtloop run drives the arm
+    backend_cls, settings = parse_url(args.hal, device="arm", command="rtloop run")
+    stepped = args.stepped if args.stepped is not None else backend_cls.STEPPED_BY_DEFAULT
     true_payload = getattr(settings, "payload_kg", None)
     controller = make_regulator(args.controller, config,
                                 true_payload_kg=config.robot.payload_kg if true_payload is None
@@ -102,15 +105,22 @@ def run(args: argparse.Namespace) -> int:
     if args.duration < 0:
         raise ValueError(f"--duration {args.duration:g}: must be > 0 s, or 0 to run until "
                          "Ctrl-C")
-    loop = LoopSettings(args.period or config.simulation.period_s,
+    built_for = fixed_period_s(controller)  # a fixed-step law's period is the default
+    loop = LoopSettings(args.period or built_for or config.simulation.period_s,
                         args.duration if args.duration > 0 else None,
                         args.max_stale, args.late_us * 1e-6)
+    if built_for is not None:
+        check_period(controller, loop, fix=(
+            f"omit --period (it defaults to the controller's), give --period {built_for:g}, "
+            f"or build the controller for {loop.period_s:g} s with [fixed] period_s = "
+            f"{loop.period_s:g} in the --config file"))
     rt = RealtimeOptions(fifo_priority=args.priority or None, cpu=args.cpu,
                          lock_memory=not args.no_mlock, freeze_gc=not args.no_gc_freeze)
     spec = RunSpec(args.hal, loop, stepped, args.log, args.csv, rt, args.spin_us * 1e-6,
                    args.flush_s, meta={"controller": args.controller,
                                        "config": config.source,
-                                       "setpoint_rad": list(config.controller.setpoint_rad)})
+                                       "setpoint_rad": list(config.controller.setpoint_rad)},
+                   device="arm", plant=arm_from_config(config), command="rtloop run")
     bar = None if args.quiet else Progress(f"run {args.controller}")
 
     def on_start(items: list[RtItem]) -> None:
@@ -118,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"real-time {item}", file=sys.stderr)
 
     adapter = ArmAdapter(config.controller.setpoint_rad, config.robot.params.link_lengths_m)
-    result = run_session(spec, controller, adapter, config, progress=bar, on_start=on_start)
+    result = run_session(spec, controller, adapter, progress=bar, on_start=on_start)
     if bar is not None:
         bar.done(result.loop.outcome.value)
     print(format_summary(result))

@@ -9,8 +9,12 @@ The adapter does what the drive and its bus would do, and nothing else:
 (both saturated to int32), then calls the integer step. Rounding to the nearest
 count is an encoder whose zero is set half a count off, the usual calibration.
 
-Period policy: the firmware's period is fixed at configuration. ``step`` raises
-ValueError if ``dt`` differs from it by more than ``period_tolerance_s``.
+Period policy: the firmware's period is fixed at configuration ([fixed] period_s, else
+[simulation] period_s) and exposed as ``period_s`` with ``period_tolerance_s``, so a loop
+checks it against its own period when it is built (``hal.loop.check_period``), before any
+I/O, and then always hands the law that period. ``step`` still raises ValueError if ``dt``
+differs from it by more than ``period_tolerance_s``: the integer constants (``ki_dt``,
+``beta_dt``) are the period's, and a caller that passes another step is wrong, not late.
 """
 
 from __future__ import annotations
@@ -48,11 +52,16 @@ class FixedRegulator:
         self.law = law
         self.derivation = derivation
         self.period_s = derivation.period_s
-        self.tolerance_s = derivation.fixed.period_tolerance_s
+        self.period_tolerance_s = derivation.fixed.period_tolerance_s
         self._per_count = 1.0 / derivation.rad_per_count
         self._per_speed = 2.0 ** derivation.fmt("velocity").frac_bits / derivation.rad_per_count
         self._unit = derivation.fixed.torque_unit_nm
         self._payload_lsb = derivation.fmt("integrator").lsb
+
+    @property
+    def tolerance_s(self) -> float:
+        """Deprecated alias of ``period_tolerance_s``."""
+        return self.period_tolerance_s
 
     def quantize(self, m: JointMeasurement) -> tuple[tuple[int, ...], tuple[int, ...]]:
         """The measurement as the drive reports it: (counts, velocity LSB)."""
@@ -63,11 +72,11 @@ class FixedRegulator:
         return self.law.initial_state()
 
     def step(self, state: Any, m: JointMeasurement, dt: float) -> tuple[TorqueCommand, Any]:
-        if abs(dt - self.period_s) > self.tolerance_s:
+        if abs(dt - self.period_s) > self.period_tolerance_s:
             raise ValueError(
                 f"dt = {dt!r} s: the fixed-point {self.name} runs at its configured period "
-                f"{self.period_s!r} s (tolerance {self.tolerance_s:g} s) and cannot change it "
-                "at run time; set [fixed] period_s or [simulation] period_s to match")
+                f"{self.period_s!r} s (tolerance {self.period_tolerance_s:g} s) and cannot "
+                "change it at run time; set [fixed] period_s or [simulation] period_s to match")
         q, v = self.quantize(m)
         u, flags, nxt = self.law.step(state, q, v)
         unit = self._unit

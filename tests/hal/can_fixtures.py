@@ -61,7 +61,7 @@ def run_apd(url: str, duration_s: float, stepped: bool = True, max_stale: int = 
     adapter = ArmAdapter(config.controller.setpoint_rad, config.robot.params.link_lengths_m)
     spec = RunSpec(url, LoopSettings(config.simulation.period_s, duration_s, max_stale),
                    stepped=stepped, log_path=log_path)
-    return run_session(spec, controller, adapter, config)
+    return run_session(spec, controller, adapter)
 
 
 def loop_apd(url: str, duration_s: float, stepped: bool = True, max_stale: int = 10,
@@ -70,7 +70,7 @@ def loop_apd(url: str, duration_s: float, stepped: bool = True, max_stale: int =
     """Like run_apd, but with the backend in hand: (loop result, closed backend, arrays)."""
     config = load_config()
     clock = SteppedClock() if stepped else PacedClock()
-    backend = open_backend(url, clock, config)
+    backend = open_backend(url, clock, device="arm")
     assert isinstance(backend, CanBackend)
     adapter = ArmAdapter(config.controller.setpoint_rad, config.robot.params.link_lengths_m)
     loop = ControlLoop(backend, make_regulator("apd", config, true_payload_kg=0.0), adapter,

@@ -7,9 +7,10 @@ import sys
 
 import pytest
 
+from rtloop.hal import url as url_module
 from rtloop.hal.errors import HalConfigError
 from rtloop.hal.sim import SimBackend, SimSettings
-from rtloop.hal.url import BACKENDS, parse_url, split_url
+from rtloop.hal.url import REGISTRY, Registration, parse_url, split_url
 
 
 def test_split_url() -> None:
@@ -56,7 +57,9 @@ def test_bad_urls_are_rejected_with_the_grammar(url: str, match: str) -> None:
 
 
 def test_registered_but_absent_backend_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setitem(BACKENDS, "socketcan", "rtloop.hal.not_built_here:CanBackend")
+    absent = Registration("socketcan", "arm", "rtloop.hal.not_built_here:CanBackend",
+                          "socketcan://CH")
+    monkeypatch.setattr(url_module, "REGISTRY", (absent, *REGISTRY))
     with pytest.raises(HalConfigError, match="socketcan:// is registered but its backend "
                                              "rtloop.hal.not_built_here is not installed"):
         parse_url("socketcan://vcan0")
@@ -64,7 +67,7 @@ def test_registered_but_absent_backend_is_a_clear_error(monkeypatch: pytest.Monk
 
 def test_sim_does_not_import_python_can() -> None:
     code = ("import sys\nfrom rtloop.hal.clock import SteppedClock\nfrom rtloop.hal.url import open_backend\n"
-            "from hal.session import run_session\nimport rtloop.tools.run\n"
+            "from rtloop.hal.session import run_session\nimport rtloop.tools.run\n"
             "with open_backend('sim://tomei3', SteppedClock()) as b:\n    b.read()\n"
             "bad = sorted(m for m in sys.modules if m == 'can' or m.startswith('can.')"
             " or m == 'serial')\nassert not bad, bad\n")

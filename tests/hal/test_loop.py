@@ -3,6 +3,7 @@ faults, overrun policy, re-activation, and a short paced run."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -33,7 +34,7 @@ def _run(url: str, controller: str = "apd", duration_s: float = 1.0, *,
          max_stale: int = 10, ctrl: Any = None, **spec: Any) -> SessionResult:
     c = ctrl if ctrl is not None else make_regulator(controller, CONFIG)
     loop = LoopSettings(H, duration_s, max_stale_cycles=max_stale)
-    return run_session(RunSpec(url, loop, **spec), c, _adapter(), CONFIG)
+    return run_session(RunSpec(url, loop, **spec), c, _adapter())
 
 
 def test_stepped_run_equals_the_case_study_fig4() -> None:
@@ -156,8 +157,11 @@ def test_overrun_is_counted_and_missed_deadlines_are_skipped() -> None:
     assert list(a["cycle"]) == [0, 1, 2, 3, 5, 6, 7, 8, 9, 10]
     assert a["lateness_s"][4] == pytest.approx(0.5 * H)
     assert np.all(a["lateness_s"][[0, 1, 2, 3, 5, 6]] == 0.0)
-    assert ctrl.dts[0] == H and ctrl.dts[4] == pytest.approx(2.5 * H)
-    assert ctrl.dts[1:4] == pytest.approx([H] * 3)
+    # the controller is always handed the nominal period; the gap is in measured_period_s
+    assert ctrl.dts == [H] * 10 and list(a["period_s"]) == [H] * 10
+    assert math.isnan(a["measured_period_s"][0])
+    assert a["measured_period_s"][4] == pytest.approx(2.5 * H)
+    assert a["measured_period_s"][1:4] == pytest.approx([H] * 3)
 
 
 def test_stop_request_ends_with_zero_torque() -> None:
