@@ -3,6 +3,10 @@
 A backend's test module subclasses ``BackendContract`` and sets ``url`` (and overrides
 ``make_clock`` or ``make_backend`` if it needs a peer or real time); pytest then runs every
 test below against it. ``advance()`` lets time pass between reads.
+
+The suite is device-neutral: commands are the backend's ``shape.zero_command()``, a sample
+is checked by ``check_sample`` and a command the plant cannot take is ``wrong_command``;
+a device whose records differ overrides those two hooks, not the tests.
 """
 
 from __future__ import annotations
@@ -32,6 +36,18 @@ class BackendContract:
     def advance(self) -> None:
         self.clock.sleep_until(self.clock.now() + self.period_s)
 
+    def check_sample(self, backend: Backend, m: Measurement) -> None:
+        """A sample fits the backend's plant shape and holds finite numbers."""
+        assert isinstance(m, Measurement)
+        assert len(m.position_rad) == backend.shape.n_joints
+        assert len(m.heads) == backend.shape.n_heads
+        assert all(math.isfinite(x) for x in m.position_rad + m.velocity_rad_s)
+
+    def wrong_command(self, backend: Backend) -> Command:
+        """A command this plant cannot take (one torque more than it has joints)."""
+        zero = backend.shape.zero_command()
+        return Command(zero.torque_nm + (0.0,), zero.wheel_velocity_rad_s)
+
     @pytest.fixture
     def backend(self) -> Iterator[Backend]:
         self.clock = self.make_clock()
@@ -59,11 +75,7 @@ class BackendContract:
     def test_inactive_reads_but_refuses_commands(self, backend: Backend) -> None:
         backend.configure()
         assert backend.state is State.INACTIVE
-        m = backend.read()
-        assert isinstance(m, Measurement)
-        assert len(m.position_rad) == backend.shape.n_joints
-        assert len(m.heads) == backend.shape.n_heads
-        assert all(math.isfinite(x) for x in m.position_rad + m.velocity_rad_s)
+        self.check_sample(backend, backend.read())
         with pytest.raises(HalStateError, match="INACTIVE"):
             backend.write(backend.shape.zero_command())
         with pytest.raises(HalStateError):
@@ -73,6 +85,7 @@ class BackendContract:
         stamps = []
         for _ in range(5):
             m = active.read()
+            self.check_sample(active, m)
             stamps.append(m.stamp_s)
             active.write(active.shape.zero_command())
             self.advance()
@@ -80,10 +93,10 @@ class BackendContract:
         assert active.state is State.ACTIVE
 
     def test_a_command_of_the_wrong_shape_is_refused_without_fault(self, active: Backend) -> None:
-        n = active.shape.n_joints
-        with pytest.raises(HalConfigError, match="torque_nm"):
-            active.write(Command((0.0,) * (n + 1), (0.0,) * active.shape.n_wheels))
+        with pytest.raises(HalConfigError):
+            active.write(self.wrong_command(active))
         assert active.state is State.ACTIVE
+        active.write(active.shape.zero_command())
 
     def test_deactivate_then_reactivate(self, active: Backend) -> None:
         active.deactivate()

@@ -1,18 +1,30 @@
-"""Host side of the AGV on CAN without a bus: URL settings, tick unwrapping, frame -> record."""
+"""Host side of the AGV on CAN: URL settings, tick unwrapping, frame -> record, the AGV's
+profile of the one CAN backend, and the device check of ``rtloop agv drive``."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
+import can
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from rtloop.hal.can_agv import SPEED_MAX_M_S, wheel_speeds_m_s
+from rtloop.agv.layout import build_track
+from rtloop.agv.manifest import write_manifest
+from rtloop.hal.can_agv import AGV_PROFILE, SPEED_MAX_M_S, CanAgvBackend, wheel_speeds_m_s
 from rtloop.hal.can_agv_receive import AgvOdometry, agv_measurement, decode_state
+from rtloop.hal.can_backend import CanBackend
+from rtloop.hal.can_faults import CanLinkError
+from rtloop.hal.can_profile import ARM_PROFILE
+from rtloop.hal.clock import SteppedClock
 from rtloop.hal.records import Command
+from rtloop.hal.url import open_backend, parse_url
+from rtloop.tools.cli import main
 from rtloop.hal.wire import (
     HeadReading,
+    encode_wheel_command,
     encode_range_sensor,
     encode_reading_heads,
     encode_wheel_odometry,
@@ -64,3 +76,45 @@ def test_wheel_command_is_surface_speed_saturated_to_the_wire() -> None:
     assert speeds == pytest.approx((0.3, -0.2)) and not clipped
     speeds, clipped = wheel_speeds_m_s(Command((0.0, 0.0), (1e4, 0.0)), 0.05)
     assert speeds == (SPEED_MAX_M_S, 0.0) and clipped
+
+
+def test_the_agv_backend_is_the_can_backend_with_another_profile() -> None:
+    # one CAN backend: the AGV's class adds data (profile, grammar, URL parser), no methods
+    own = {k for k, v in vars(CanAgvBackend).items() if callable(v) or isinstance(v, property)}
+    assert own <= {"parse_url"}, own
+    assert CanAgvBackend.PROFILE is AGV_PROFILE and CanBackend.PROFILE is ARM_PROFILE
+    assert (CanAgvBackend.DEVICE, CanAgvBackend.SHAPE) == ("agv", AGV_PROFILE.shape)
+    assert (CanBackend.DEVICE, CanBackend.SHAPE) == ("arm", ARM_PROFILE.shape)
+    assert not CanAgvBackend.STEPPED_BY_DEFAULT and not CanBackend.STEPPED_BY_DEFAULT
+
+
+def test_the_zero_command_is_both_wheels_stopped_on_the_wire() -> None:
+    settings = parse_url("virtual://x?plant=agv")[1]
+    payload, clipped = AGV_PROFILE.encode_command(settings, AGV_PROFILE.shape.zero_command(), 5)
+    assert payload == encode_wheel_command(0.0, 0.0, 5) and not clipped
+
+
+def test_no_agv_heartbeat_names_the_agv_frame() -> None:
+    bus = can.Bus(interface="virtual", channel="rtloop-test-no-agv")
+    try:
+        b = open_backend("virtual://rtloop-test-no-agv?plant=agv&heartbeat_ms=50",
+                         SteppedClock(), device="agv")
+        with pytest.raises(CanLinkError, match=r"no AGV_HEARTBEAT \(0x[0-9A-F]{3}\) within "
+                                               r"heartbeat_ms=50: is the AGV on the bus\?"):
+            b.configure()
+        b.close()
+    finally:
+        bus.shutdown()
+
+
+def test_agv_drive_refuses_an_arm_url_up_front(tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    manifest = tmp_path / "track.json"
+    write_manifest(build_track([6.0], 0.01), manifest)
+    code = main(["agv", "drive", "--track", str(manifest), "--destination-m", "4",
+                 "--hal", "slcan:///dev/pts/nonexistent", "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert err.endswith("slcan:///dev/pts/nonexistent is the arm; rtloop agv drive needs an "
+                        "AGV backend such as slcan://PORT?plant=agv or sim://agv?track=MANIFEST")
+    assert "JOINT" not in err

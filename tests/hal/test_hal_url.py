@@ -8,9 +8,17 @@ import sys
 import pytest
 
 from rtloop.hal import url as url_module
+from rtloop.hal.clock import SteppedClock
 from rtloop.hal.errors import HalConfigError
 from rtloop.hal.sim import SimBackend, SimSettings
-from rtloop.hal.url import REGISTRY, Registration, parse_url, split_url
+from rtloop.hal.url import (
+    REGISTRY,
+    Registration,
+    backend_class,
+    open_backend,
+    parse_url,
+    split_url,
+)
 
 
 def test_split_url() -> None:
@@ -72,3 +80,72 @@ def test_sim_does_not_import_python_can() -> None:
             "bad = sorted(m for m in sys.modules if m == 'can' or m.startswith('can.')"
             " or m == 'serial')\nassert not bad, bad\n")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+@pytest.mark.parametrize("url, name, device", [
+    ("sim://tomei3", "SimBackend", "arm"),
+    ("SIM://tomei3?seed=1", "SimBackend", "arm"),
+    ("sim://agv?track=/nonexistent/track.json", "AgvSimBackend", "agv"),
+    ("Sim://agv?track=t.json", "AgvSimBackend", "agv"),
+    ("virtual://bench", "CanBackend", "arm"),
+    ("VIRTUAL://bench?plant=agv", "CanAgvBackend", "agv"),
+    ("socketcan://vcan0?plant=agv", "CanAgvBackend", "agv"),
+    ("SlCan:///dev/pts/9", "CanBackend", "arm"),
+    ("slcan:///dev/pts/9?plant=agv", "CanAgvBackend", "agv"),
+])
+def test_a_url_picks_its_registry_entry_and_the_class_is_the_registered_one(
+        url: str, name: str, device: str) -> None:
+    cls, settings = parse_url(url)
+    assert cls.__name__ == name and cls.DEVICE == device
+    b = open_backend(url, SteppedClock(), device=device)  # no I/O: not even the manifest
+    assert type(b) is cls and b.settings == settings and b.shape == cls.SHAPE
+    b.close()
+
+
+def test_every_registration_names_a_backend_of_its_device() -> None:
+    for entry in REGISTRY:
+        cls = backend_class(entry)
+        assert cls.DEVICE == entry.device, entry
+        assert cls.STEPPED_BY_DEFAULT is (entry.scheme == "sim"), entry
+        assert entry.example.lower().startswith(entry.scheme + "://")
+    assert {(r.scheme, r.device) for r in REGISTRY} == {
+        (s, d) for s in ("sim", "socketcan", "virtual", "slcan") for d in ("arm", "agv")}
+
+
+@pytest.mark.parametrize("url, device, message", [
+    ("sim://agv?track=t.json", "arm", "sim://agv?track=t.json is the AGV; rtloop run needs an "
+     "arm backend such as sim://tomei3 or socketcan://CH"),
+    ("slcan:///dev/pts/4", "agv", "slcan:///dev/pts/4 is the arm; rtloop run needs an AGV "
+     "backend such as slcan://PORT?plant=agv or sim://agv?track=MANIFEST"),
+    ("socketcan://can0?plant=agv", "arm", "socketcan://can0?plant=agv is the AGV; rtloop run "
+     "needs an arm backend such as socketcan://CH or sim://tomei3"),
+])
+def test_a_url_of_another_device_is_refused_naming_what_fits(url: str, device: str,
+                                                             message: str) -> None:
+    with pytest.raises(HalConfigError) as info:
+        open_backend(url, SteppedClock(), device=device, command="rtloop run")
+    assert str(info.value) == message
+
+
+def test_the_device_check_comes_before_the_backend_is_imported() -> None:
+    code = ("import sys\nfrom rtloop.hal.url import parse_url\n"
+            "try:\n    parse_url('slcan:///dev/pts/4', device='agv')\n"
+            "except ValueError as e:\n    assert 'is the arm' in str(e), e\n"
+            "else:\n    raise SystemExit('not refused')\n"
+            "bad = [m for m in ('can', 'rtloop.hal.can_backend', 'rtloop.hal.can_agv')"
+            " if m in sys.modules]\nassert not bad, bad\n")
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_a_plant_option_naming_no_device_lists_the_choices() -> None:
+    with pytest.raises(HalConfigError, match=r"plant='tank' names no device of virtual://: "
+                                             r"expected virtual://NAME for the arm; "
+                                             r"virtual://NAME\?plant=agv for the AGV"):
+        parse_url("virtual://x?plant=tank")
+    with pytest.raises(ValueError, match="device = 'tank'"):
+        parse_url("sim://tomei3", device="tank")
+
+
+def test_the_deprecated_backends_table_keeps_the_default_entries() -> None:
+    assert url_module.BACKENDS["sim"] == "rtloop.hal.sim:SimBackend"
+    assert url_module.BACKENDS["slcan"] == "rtloop.hal.can_backend:CanBackend"

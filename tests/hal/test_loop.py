@@ -4,6 +4,7 @@ faults, overrun policy, re-activation, and a short paced run."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -15,8 +16,8 @@ from rtloop.control.factory import make_regulator
 from rtloop.hal.adapter import ArmAdapter
 from rtloop.hal.backend import State
 from rtloop.hal.clock import SteppedClock
-from rtloop.hal.errors import HalConnectionError
-from rtloop.hal.loop import ControlLoop, LoopSettings, Outcome, StopFlag
+from rtloop.hal.errors import HalConfigError, HalConnectionError
+from rtloop.hal.loop import ControlLoop, LoopSettings, Outcome, StopFlag, check_period
 from rtloop.hal.realtime import NONE
 from rtloop.hal.session import RunSpec, SessionResult, run_session
 from rtloop.hal.url import open_backend
@@ -208,3 +209,28 @@ def test_a_short_paced_run_completes_with_its_statistics() -> None:
     # real time: the run took about its duration (deadlines are absolute)
     assert r.arrays["deadline_s"][-1] == pytest.approx(1.0, abs=1e-9)
     assert r.arrays["t_s"][-1] == pytest.approx(1.0, abs=0.05)
+
+
+def test_a_fixed_step_controller_of_another_period_is_refused_before_any_io() -> None:
+    fixed = make_regulator("apd_fixed", CONFIG)
+    clock = SteppedClock()
+    b = open_backend("sim://tomei3", clock)
+    message = (r"controller apd_fixed is built for a fixed period of 0.001 s, but the loop's "
+               r"period_s is 0.002 s \(tolerance 1e-09 s\): run the loop at period_s = "
+               r"0.001 s, or build apd_fixed for 0.002 s")
+    with pytest.raises(HalConfigError, match=message):
+        ControlLoop(b, fixed, _adapter(), clock, LoopSettings(2 * H, 0.1))
+    with pytest.raises(ValueError, match=message):  # the session refuses before opening
+        run_session(RunSpec("sim://tomei3", LoopSettings(2 * H, 0.1)), fixed, _adapter())
+    assert b.state is State.UNCONFIGURED
+    check_period(make_regulator("apd", CONFIG), LoopSettings(2 * H, 0.1))  # a float law: any
+    check_period(fixed, LoopSettings(H + 1e-10, 0.1))  # within its tolerance
+
+
+def test_the_session_refuses_a_url_of_another_device_before_any_io(tmp_path: Path) -> None:
+    log = tmp_path / "never.npz"
+    spec = RunSpec("sim://agv?track=/nonexistent.json", LoopSettings(H, 0.1), log_path=log,
+                   device="arm", command="rtloop run")
+    with pytest.raises(HalConfigError, match="is the AGV; rtloop run needs an arm backend"):
+        run_session(spec, make_regulator("pd", CONFIG), _adapter())
+    assert not log.exists()

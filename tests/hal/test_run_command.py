@@ -49,12 +49,49 @@ def test_run_fig4_matches_the_case_study(tmp_path: Path, capsys: pytest.CaptureF
     (["--hal", "sim://tomei3", "--controller", "apd", "--duration", "-1"], "--duration -1"),
     (["--hal", "sim://tomei3", "--controller", "apd", "--log", "/nonexistent/x.npz"],
      "does not exist"),
+    (["--hal", "sim://agv?track=t.json", "--controller", "apd"],
+     "rtloop run: error: sim://agv?track=t.json is the AGV; rtloop run needs an arm backend "
+     "such as sim://tomei3 or socketcan://CH"),
+    (["--hal", "virtual://x?plant=agv", "--controller", "pd"], "is the AGV"),
+    (["--hal", "sim://tomei3", "--controller", "apd_fixed", "--period", "0.002"],
+     "controller apd_fixed is built for a fixed period of 0.001 s, but the loop's period_s is "
+     "0.002 s (tolerance 1e-09 s): omit --period (it defaults to the controller's), give "
+     "--period 0.001, or build the controller for 0.002 s with [fixed] period_s = 0.002 in "
+     "the --config file"),
 ])
 def test_usage_errors_exit_2_with_one_line(argv: list[str], match: str,
                                            capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["run", *argv, "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert match in err and len(err.splitlines()) == 1
+
+
+def test_the_scheme_is_case_insensitive_and_sim_runs_stepped(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "upper.npz"
+    assert main(["run", "--hal", "SIM://tomei3?payload_kg=0&initial_error_mm=24",
+                 "--controller", "pd", "--duration", "0.05", "--log", str(log),
+                 "--quiet"]) == 0
+    captured = capsys.readouterr()
+    _, meta = load_log(log)
+    assert meta["stepped"] is True and "real-time" not in captured.err
+    assert meta["realtime"] == []
+
+
+def test_a_fixed_point_controller_runs_paced_at_its_own_period(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # the paced wake-up period is never exactly 1 ms: the loop hands the law its nominal one
+    log = tmp_path / "fixed.npz"
+    code = main(["run", "--hal", "sim://tomei3?payload_kg=0&initial_error_mm=24",
+                 "--controller", "apd_fixed", "--paced", "--duration", "0.3", "--priority",
+                 "0", "--no-mlock", "--log", str(log), "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    arrays, meta = load_log(log)
+    assert meta["outcome"] == "completed" and meta["loop"]["period_s"] == 1e-3
+    assert np.all(arrays["period_s"] == 1e-3)
+    measured = arrays["measured_period_s"]
+    assert np.isnan(measured[0]) and np.all(measured[1:] > 0.0)
+    assert not np.all(measured[1:] == 1e-3)  # real time: the measurement differs
 
 
 def test_stale_stop_exits_1(capsys: pytest.CaptureFixture[str]) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -10,10 +11,11 @@ from rtloop.control.config import load_config
 from rtloop.control.dynamics import hold_and_integrate
 from rtloop.hal.backend import State
 from rtloop.hal.clock import SteppedClock
-from rtloop.hal.errors import HalConnectionError
+from rtloop.control.tomei3 import end_effector_error_m
+from rtloop.hal.errors import HalConfigError, HalConnectionError
 from rtloop.hal.records import Command
-from rtloop.hal.sim import SimBackend
-from rtloop.hal.url import open_backend
+from rtloop.hal.sim import SimArm, SimBackend, arm_from_config
+from rtloop.hal.url import open_backend, parse_url
 
 H = 1e-3
 
@@ -129,3 +131,35 @@ def test_injected_link_loss_faults_and_reconfigure_recovers() -> None:
         assert b.state is State.INACTIVE
     finally:
         b.close()
+
+
+def test_the_default_arm_is_the_papers_and_a_config_travels_as_a_sim_arm() -> None:
+    config = load_config()
+    assert SimArm() == arm_from_config(config)
+    q0 = (0.1, 0.6, -1.3)
+    other = dataclasses.replace(
+        config, robot=dataclasses.replace(config.robot, payload_kg=2.0),
+        controller=dataclasses.replace(config.controller, setpoint_rad=q0),
+        simulation=dataclasses.replace(config.simulation, substeps=4))
+    arm = arm_from_config(other)
+    assert (arm.payload_kg, arm.setpoint_rad, arm.step_s) == (2.0, q0, 2.5e-4)
+    b = open_backend("sim://tomei3?initial_error_mm=100", SteppedClock(), plant=arm)
+    assert isinstance(b, SimBackend) and b.settings.arm == arm
+    with b:
+        assert b.plant is not None and b.plant.step_s == 2.5e-4
+        assert b.plant.model.payload_kg == 2.0  # type: ignore[attr-defined]
+        mm = 1e3 * end_effector_error_m(b.read().position_rad, q0,
+                                        arm.params.link_lengths_m)
+        assert mm == pytest.approx(100.0, abs=1e-6)  # measured from the arm's set point
+    url_payload = open_backend("sim://tomei3?payload_kg=0", SteppedClock(), plant=arm)
+    with url_payload:  # the URL's option is more specific than the arm's
+        assert url_payload.plant.model.payload_kg == 0.0  # type: ignore[union-attr]
+
+
+def test_a_plant_that_is_not_a_sim_arm_is_refused_and_a_device_ignores_it() -> None:
+    with pytest.raises(HalConfigError, match="sim://tomei3 simulates a SimArm"):
+        open_backend("sim://tomei3", SteppedClock(), plant=load_config())
+    with pytest.raises(HalConfigError, match="SimArm.payload_kg = -1"):
+        SimArm(payload_kg=-1.0)
+    b = open_backend("virtual://x", SteppedClock(), plant=SimArm(payload_kg=1.0))
+    assert b.settings == parse_url("virtual://x")[1]  # the device is its own plant
