@@ -1,4 +1,4 @@
-"""``socketcan://``, ``virtual://``, ``slcan://`` - a drive unit on a CAN bus (the arm's by default).
+"""``socketcan://``, ``virtual://``, ``slcan://`` - a drive unit on a CAN bus (the arm by default).
 
 One backend for every device: :class:`CanBackend` runs the lifecycle and the cycle below,
 and its class attribute ``PROFILE`` (``hal.can_profile.CanProfile``) says which device: the

@@ -21,8 +21,9 @@ before any I/O), so it is always handed the period it was built for.
 Overruns: when a cycle ends after the next deadline, it is counted as an overrun; the
 newest deadline already past is run at once (late, and its lateness recorded) and the older
 ones are skipped and counted, never run in a burst to catch up; the controller still steps
-by one period (a fixed-step law cannot stretch its step; ``measured_period_s`` shows the gap). Lateness
-(wake-up minus deadline) and the duration of each phase are recorded for every cycle.
+by one period (a fixed-step law cannot stretch its step; ``measured_period_s`` shows the
+gap). Lateness (wake-up minus deadline) and the duration of each phase are recorded for every
+cycle.
 
 On leaving the loop for any reason (completed, stale stop, stop request from a signal,
 exception) the loop writes the zero command if the backend is still ACTIVE and deactivates

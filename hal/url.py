@@ -30,8 +30,8 @@ from rtloop.hal.clock import Clock, PacedClock
 from rtloop.hal.errors import HalConfigError
 from rtloop.hal.url_options import Options, ParsedUrl
 
-__all__ = ["BACKENDS", "REGISTRY", "Options", "ParsedUrl", "Registration", "backend_class", "open_backend",
-           "parse_url", "registration", "split_url"]
+__all__ = ["BACKENDS", "REGISTRY", "Options", "ParsedUrl", "Registration", "backend_class",
+           "check_device", "open_backend", "parse_url", "registration", "schemes", "split_url"]
 
 
 @dataclass(frozen=True)

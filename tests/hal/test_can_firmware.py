@@ -172,8 +172,8 @@ def test_killing_the_controller_leaves_zero_torque_within_the_watchdog_time_out(
     with firmware_slcan("--scenario", "fig4", "--watchdog-ms", str(watchdog_ms),
                         prefix=FIRMWARE_RT if rt else ()) as fw:
         ctl = subprocess.Popen(
-            [sys.executable, "-m", "rtloop.tools.cli", "run", "--hal", fw.url, "--controller", "apd",
-             "--paced", "--duration", "60", "--quiet", *host_rt],
+            [sys.executable, "-m", "rtloop.tools.cli", "run", "--hal", fw.url, "--controller",
+             "apd", "--paced", "--duration", "60", "--quiet", *host_rt],
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
         time.sleep(2.5)
         assert ctl.poll() is None, ctl.communicate()[0]

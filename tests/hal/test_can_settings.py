@@ -73,7 +73,8 @@ def test_only_the_can_modules_import_python_can() -> None:
 
 
 def test_parsing_a_can_url_does_not_import_python_can() -> None:
-    code = ("import sys\nfrom rtloop.hal.can_settings import parse_can_url\nfrom rtloop.hal.url import split_url\n"
+    code = ("import sys\nfrom rtloop.hal.can_settings import parse_can_url\n"
+            "from rtloop.hal.url import split_url\n"
             "parse_can_url(split_url('slcan:///dev/ttyACM0?bitrate=500000'))\n"
             "assert 'can' not in sys.modules and 'serial' not in sys.modules\n")
     subprocess.run([sys.executable, "-c", code], check=True)

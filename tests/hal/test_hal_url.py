@@ -74,7 +74,8 @@ def test_registered_but_absent_backend_is_a_clear_error(monkeypatch: pytest.Monk
 
 
 def test_sim_does_not_import_python_can() -> None:
-    code = ("import sys\nfrom rtloop.hal.clock import SteppedClock\nfrom rtloop.hal.url import open_backend\n"
+    code = ("import sys\nfrom rtloop.hal.clock import SteppedClock\n"
+            "from rtloop.hal.url import open_backend\n"
             "from rtloop.hal.session import run_session\nimport rtloop.tools.run\n"
             "with open_backend('sim://tomei3', SteppedClock()) as b:\n    b.read()\n"
             "bad = sorted(m for m in sys.modules if m == 'can' or m.startswith('can.')"

@@ -21,7 +21,8 @@ FIG4 = "sim://tomei3?payload_kg=0&initial_error_mm=412"
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_run_fig4_matches_the_case_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_run_fig4_matches_the_case_study(tmp_path: Path,
+                                         capsys: pytest.CaptureFixture[str]) -> None:
     log = tmp_path / "fig4.npz"
     code = main(["run", "--hal", FIG4, "--controller", "apd", "--stepped", "--duration", "2",
                  "--log", str(log), "--quiet"])

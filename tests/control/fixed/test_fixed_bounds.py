@@ -14,7 +14,12 @@ from hypothesis import given, settings
 from rtloop.control.adaptive_pd import APDState
 from rtloop.control.factory import make_regulator
 from rtloop.control.fixed import make_fixed_regulator
-from rtloop.control.fixed.bounds import increment_bound, pid_increment_bound, torque_bounds, worst_case
+from rtloop.control.fixed.bounds import (
+    increment_bound,
+    pid_increment_bound,
+    torque_bounds,
+    worst_case,
+)
 from rtloop.control.pid import PIDState
 from rtloop.control.types import JointMeasurement
 from tests.control.fixed.fixed_strategies import (CONFIG, DERIVATION, PAYLOAD_FMT, payloads,
