@@ -54,7 +54,8 @@ from rtloop.agv.path import GuidePath
 from rtloop.agv.pilot import Pilot, Twist, hold_heading
 from rtloop.agv.position import AbsolutePosition
 from rtloop.agv.track import Track
-from rtloop.agv.vehicle import HeadSample, VehicleConfig
+from rtloop.agv.heads import HeadSample
+from rtloop.agv.vehicle import VehicleConfig
 
 __all__ = ["TRANSITIONS", "AgvInput", "NavEvent", "NavState", "Navigator", "NavigatorSettings",
            "WheelSpeeds"]

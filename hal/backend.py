@@ -47,7 +47,7 @@ from typing import ClassVar, Protocol
 
 from rtloop.hal.clock import Clock
 from rtloop.hal.errors import HalError, HalFaultError, HalStateError
-from rtloop.hal.records import Command, Measurement, PlantShape
+from rtloop.hal.records import AnyCommand, AnyMeasurement, AnyShape
 from rtloop.hal.url_options import ParsedUrl
 
 #: the devices a backend can drive, and how messages name them
@@ -88,7 +88,7 @@ class Backend(ABC):
     #: True: an in-process simulation, stepped clock by default; False: paced (a device)
     STEPPED_BY_DEFAULT: ClassVar[bool] = False
     #: what the plant has (joints, heads, wheels)
-    SHAPE: ClassVar[PlantShape]
+    SHAPE: ClassVar[AnyShape]
 
     @classmethod
     @abstractmethod
@@ -103,7 +103,7 @@ class Backend(ABC):
     def __init__(self, settings: BackendSettings, clock: Clock) -> None:
         self.settings = settings
         self.clock = clock
-        self.shape = self.SHAPE
+        self.shape: AnyShape = self.SHAPE
         self.description = settings.description
         self.state = State.UNCONFIGURED
         self.fault_reason: str | None = None
@@ -148,7 +148,7 @@ class Backend(ABC):
                 self.state = State.FINALIZED
 
     # --- I/O -------------------------------------------------------------------------
-    def read(self) -> Measurement:
+    def read(self) -> AnyMeasurement:
         """The newest sample (``fresh`` False if nothing new arrived since the last read)."""
         if self.state is not State.ACTIVE and self.state is not State.INACTIVE:
             self._require("read", State.INACTIVE, State.ACTIVE)
@@ -161,7 +161,7 @@ class Backend(ABC):
             self._fault(exc)
             raise HalFaultError(f"{self.description}: {type(exc).__name__}: {exc}") from exc
 
-    def write(self, command: Command) -> None:
+    def write(self, command: AnyCommand) -> None:
         """Send one command; it is held by the plant until the next one (ZOH)."""
         if self.state is not State.ACTIVE:
             self._require("write", State.ACTIVE)
@@ -192,10 +192,10 @@ class Backend(ABC):
     def _on_close(self) -> None: ...
 
     @abstractmethod
-    def _read(self) -> Measurement: ...
+    def _read(self) -> AnyMeasurement: ...
 
     @abstractmethod
-    def _write(self, command: Command) -> None: ...
+    def _write(self, command: AnyCommand) -> None: ...
 
     # --- helpers ---------------------------------------------------------------------
     def _require(self, call: str, *allowed: State) -> None:

@@ -13,11 +13,11 @@ Grammar (the CAN options of ``hal.can_settings``, plus)::
 
 ``CanAgvBackend`` is ``hal.can_backend.CanBackend`` (lifecycle, heartbeats, polling, safe
 output, faults, log) with the AGV's profile :data:`AGV_PROFILE` (``hal.can_profile``):
-CONTROL to AGV_DRIVE, ``write()`` sends WHEEL_CMD from ``Command.wheel_velocity_rad_s`` times
+CONTROL to AGV_DRIVE, ``write()`` sends WHEEL_CMD from ``AgvCommand.wheel_speed_rad_s`` times
 ``wheel_radius_m`` (saturated to the wire's +-32.767 m/s, counted as ``torque_saturated``),
-``read()`` returns READING_HEADS, WHEEL_ODOMETRY and RANGE_SENSOR as one ``Measurement``
-(``hal.can_agv_receive``). The plant shape is 2 joints (the wheels), 4 heads, 2 wheels. The
-safe output is the shape's zero command (both wheels at zero speed), then DISABLE.
+``read()`` returns READING_HEADS, WHEEL_ODOMETRY and RANGE_SENSOR as one ``AgvMeasurement``
+(``hal.can_agv_receive``). The plant shape is ``AgvShape`` (2 wheels, 4 heads). The safe
+output is the shape's zero command (both wheels at zero speed), then DISABLE.
 """
 
 from __future__ import annotations
@@ -25,27 +25,30 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Any
 
-from rtloop.hal.can_agv_receive import AGV_FRAMES, STATE_NAMES, AgvOdometry, agv_measurement
+from rtloop.hal.can_agv_receive import (
+    AGV_FRAMES,
+    STATE_NAMES,
+    AgvOdometry,
+    agv_measurement,
+    wheel_command_m_s,
+)
 from rtloop.hal.can_backend import CanBackend
 from rtloop.hal.can_profile import CanProfile, MeasurementBuilder
 from rtloop.hal.can_settings import GRAMMAR, CanSettings, parse_can_url
 from rtloop.hal.errors import HalConfigError
-from rtloop.hal.records import Command, Measurement, PlantShape
+from rtloop.hal.records import AgvCommand, AgvMeasurement, AgvShape, AnyCommand
 from rtloop.hal.url_options import Options, ParsedUrl
 from rtloop.hal.wire import (
     WHEEL_CMD_ID,
     ControlTarget,
     encode_wheel_command,
-    frame_spec,
 )
 
 AGV_GRAMMAR = (GRAMMAR + "; with plant=agv (the AGV base): wheel_radius_m=R (0.001..10 m, "
                "default 0.05), counts_per_rev=N (wheel ticks per revolution, default 4096)")
 DEFAULT_WHEEL_RADIUS_M = 0.05       # agv.vehicle.VehicleConfig().wheel_radius_m
 DEFAULT_COUNTS_PER_REV = 4096       # agv.vehicle.VehicleConfig().encoder_counts_per_rev
-SPEED_MAX_M_S = frame_spec("WHEEL_CMD").signal("LeftSpeed").maximum
-SPEED_MIN_M_S = frame_spec("WHEEL_CMD").signal("LeftSpeed").minimum
-AGV_SHAPE = PlantShape(n_joints=2, n_heads=4, n_wheels=2)
+AGV_SHAPE = AgvShape()
 _AGV_KEYS = ("plant", "wheel_radius_m", "counts_per_rev")
 
 
@@ -77,18 +80,11 @@ def parse_agv_url(parsed: ParsedUrl) -> AgvCanSettings:
     return AgvCanSettings(**values, wheel_radius_m=radius or DEFAULT_WHEEL_RADIUS_M)
 
 
-def wheel_speeds_m_s(command: Command, radius_m: float) -> tuple[tuple[float, float], bool]:
-    """Surface speeds of ``command``'s shaft speeds, saturated to the wire; True if clipped."""
-    left, right = (w * radius_m for w in command.wheel_velocity_rad_s)
-    sl = min(max(left, SPEED_MIN_M_S), SPEED_MAX_M_S)
-    sr = min(max(right, SPEED_MIN_M_S), SPEED_MAX_M_S)
-    return (sl, sr), (sl, sr) != (left, right)
-
-
-def encode_agv_command(settings: AgvCanSettings, command: Command, counter: int
+def encode_agv_command(settings: AgvCanSettings, command: AnyCommand, counter: int
                        ) -> tuple[bytes, bool]:
     """WHEEL_CMD of ``command`` (surface speeds, saturated to the wire; True if clipped)."""
-    (left, right), clipped = wheel_speeds_m_s(command, settings.wheel_radius_m)
+    assert isinstance(command, AgvCommand)  # Backend.write checked it against the shape
+    (left, right), clipped = wheel_command_m_s(command, settings.wheel_radius_m)
     return encode_wheel_command(left, right, counter), clipped
 
 
@@ -96,7 +92,7 @@ def agv_measurements(settings: AgvCanSettings) -> MeasurementBuilder:
     """The AGV's builder for one session: its own tick unwrapping from the first frame."""
     odometry = AgvOdometry(settings.counts_per_rev)
 
-    def build(samples: list[Any], stamp_s: float, sequence: int) -> Measurement:
+    def build(samples: list[Any], stamp_s: float, sequence: int) -> AgvMeasurement:
         return agv_measurement(samples, odometry, stamp_s, sequence)
     return build
 

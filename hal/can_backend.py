@@ -70,7 +70,7 @@ from rtloop.hal.can_receive import CanCounters, CycleReceiver
 from rtloop.hal.can_settings import GRAMMAR, CanSettings, parse_can_url
 from rtloop.hal.clock import Clock
 from rtloop.hal.errors import HalError
-from rtloop.hal.records import Command, Measurement
+from rtloop.hal.records import AnyCommand, AnyMeasurement
 from rtloop.hal.url_options import ParsedUrl
 from rtloop.hal.wire import (
     CONTROL_ID,
@@ -120,13 +120,13 @@ class CanBackend(Backend):
         s, p = self.settings, self.PROFILE
         self._rx = CycleReceiver(self.description, p.frames(s), s.max_delta_counter,
                                  self.stats)
-        self._build: Callable[[list[Any], float, int], Measurement] = p.measurements(s)
+        self._build: Callable[[list[Any], float, int], AnyMeasurement] = p.measurements(s)
         self._tx_command = self._tx_control = self._tx_heartbeat = 0
         self._zero = p.shape.zero_command()
-        self._held: Command = self._zero
+        self._held: AnyCommand = self._zero
         self._sent_since_read = False
         self._enabled = False
-        self._last: Measurement | None = None
+        self._last: AnyMeasurement | None = None
         self._sequence = 0
         self._t_control = -1.0
         self._t_heartbeat = -1.0
@@ -194,14 +194,14 @@ class CanBackend(Backend):
             link.close()
 
     # --- I/O -----------------------------------------------------------------------------
-    def _write(self, command: Command) -> None:
+    def _write(self, command: AnyCommand) -> None:
         self._guard(lambda: self._send_command(command))
 
-    def _read(self) -> Measurement:
+    def _read(self) -> AnyMeasurement:
         return self._guard_read()
 
     # --- the receive cycle ----------------------------------------------------------------
-    def _guard_read(self) -> Measurement:
+    def _guard_read(self) -> AnyMeasurement:
         try:
             if time.monotonic() - self._t_heartbeat >= HOST_HEARTBEAT_PERIOD_S:
                 self._send_heartbeat(NodeState.ACTIVE if self.state is State.ACTIVE
@@ -218,7 +218,7 @@ class CanBackend(Backend):
             self._safe_output(quiet=True)
             raise
 
-    def _collect(self, wait_s: float) -> Measurement:
+    def _collect(self, wait_s: float) -> AnyMeasurement:
         samples, stamp, n_seen = self._receive(wait_s)
         self.stats.missing += len(samples) - n_seen
         return self._measurement(samples, stamp)
@@ -228,7 +228,7 @@ class CanBackend(Backend):
         return self._rx.receive(self._link, wait_s, self.clock.now,
                                 self.state is State.ACTIVE)
 
-    def _measurement(self, samples: list[Any], stamp: float) -> Measurement:
+    def _measurement(self, samples: list[Any], stamp: float) -> AnyMeasurement:
         if None in samples:
             if self._last is None:
                 raise _NoSample()
@@ -287,7 +287,7 @@ class CanBackend(Backend):
                     ) from None
 
     # --- send helpers ------------------------------------------------------------------------
-    def _send_command(self, command: Command) -> None:
+    def _send_command(self, command: AnyCommand) -> None:
         """Encode ``command`` (saturated to the wire, counted) and send it; it is held."""
         link = self._link
         assert link is not None

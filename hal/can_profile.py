@@ -20,7 +20,14 @@ from dataclasses import dataclass
 from typing import Any
 
 from rtloop.hal.can_receive import N_JOINTS, DeviceFrames, arm_frames
-from rtloop.hal.records import Command, Measurement, PlantShape
+from rtloop.hal.records import (
+    AnyCommand,
+    AnyMeasurement,
+    AnyShape,
+    Command,
+    Measurement,
+    PlantShape,
+)
 from rtloop.hal.wire import (
     TORQUE_CMD_ID,
     ControlTarget,
@@ -29,9 +36,9 @@ from rtloop.hal.wire import (
 )
 
 #: (settings, command, alive counter) -> (the command frame's payload, True if clipped)
-CommandEncoder = Callable[[Any, Command, int], tuple[bytes, bool]]
+CommandEncoder = Callable[[Any, AnyCommand, int], tuple[bytes, bool]]
 #: (fresh samples of one complete cycle, stamp_s, sequence) -> the cycle's Measurement
-MeasurementBuilder = Callable[[list[Any], float, int], Measurement]
+MeasurementBuilder = Callable[[list[Any], float, int], AnyMeasurement]
 
 
 @dataclass(frozen=True)
@@ -51,7 +58,7 @@ class CanProfile:
     """
 
     device: str
-    shape: PlantShape
+    shape: AnyShape
     control_target: ControlTarget
     heartbeat_name: str
     state_names: str
@@ -63,8 +70,9 @@ class CanProfile:
     drive_limited: Callable[[list[Any]], bool]
 
 
-def encode_arm_command(settings: Any, command: Command, counter: int) -> tuple[bytes, bool]:
+def encode_arm_command(settings: Any, command: AnyCommand, counter: int) -> tuple[bytes, bool]:
     """TORQUE_CMD of ``command``, its torques saturated to the wire's range."""
+    assert isinstance(command, Command)  # Backend.write checked it against the shape
     clipped = saturate_torques_nm(command.torque_nm)
     return encode_torque_command(clipped, counter), clipped != command.torque_nm
 

@@ -5,7 +5,7 @@ A backend's test module subclasses ``BackendContract`` and sets ``url`` (and ove
 test below against it. ``advance()`` lets time pass between reads.
 
 The suite is device-neutral: commands are the backend's ``shape.zero_command()``, a sample
-is checked by ``check_sample`` and a command the plant cannot take is ``wrong_command``;
+is checked by ``check_sample`` and the commands the plant cannot take are ``wrong_commands``;
 a device whose records differ overrides those two hooks, not the tests.
 """
 
@@ -19,7 +19,15 @@ import pytest
 from rtloop.hal.backend import Backend, State
 from rtloop.hal.clock import Clock, SteppedClock
 from rtloop.hal.errors import HalConfigError, HalError, HalStateError
-from rtloop.hal.records import Command, Measurement
+from rtloop.hal.records import (
+    AgvCommand,
+    AgvMeasurement,
+    AgvShape,
+    AnyCommand,
+    AnyMeasurement,
+    Command,
+    Measurement,
+)
 from rtloop.hal.url import open_backend
 
 
@@ -36,17 +44,25 @@ class BackendContract:
     def advance(self) -> None:
         self.clock.sleep_until(self.clock.now() + self.period_s)
 
-    def check_sample(self, backend: Backend, m: Measurement) -> None:
-        """A sample fits the backend's plant shape and holds finite numbers."""
-        assert isinstance(m, Measurement)
-        assert len(m.position_rad) == backend.shape.n_joints
-        assert len(m.heads) == backend.shape.n_heads
-        assert all(math.isfinite(x) for x in m.position_rad + m.velocity_rad_s)
+    def check_sample(self, backend: Backend, m: AnyMeasurement) -> None:
+        """A sample is its device's record, fits the plant shape and holds finite numbers."""
+        shape = backend.shape
+        if isinstance(shape, AgvShape):         # each device reads its own record
+            assert isinstance(m, AgvMeasurement)
+            assert len(m.heads) == shape.n_heads
+            values = m.wheel_angle_rad + m.wheel_speed_rad_s
+        else:
+            assert isinstance(m, Measurement)
+            assert len(m.position_rad) == shape.n_joints
+            values = m.position_rad + m.velocity_rad_s
+        assert all(math.isfinite(x) for x in values)
 
-    def wrong_command(self, backend: Backend) -> Command:
-        """A command this plant cannot take (one torque more than it has joints)."""
-        zero = backend.shape.zero_command()
-        return Command(zero.torque_nm + (0.0,), zero.wheel_velocity_rad_s)
+    def wrong_commands(self, backend: Backend) -> list[AnyCommand]:
+        """Commands this plant cannot take: another device's record, a wrong length."""
+        shape = backend.shape
+        if isinstance(shape, AgvShape):         # the arm's record does not fit the AGV
+            return [Command((0.0, 0.0))]
+        return [Command((0.0,) * (shape.n_joints + 1)), AgvCommand((0.0, 0.0))]
 
     @pytest.fixture
     def backend(self) -> Iterator[Backend]:
@@ -93,8 +109,9 @@ class BackendContract:
         assert active.state is State.ACTIVE
 
     def test_a_command_of_the_wrong_shape_is_refused_without_fault(self, active: Backend) -> None:
-        with pytest.raises(HalConfigError):
-            active.write(self.wrong_command(active))
+        for wrong in self.wrong_commands(active):
+            with pytest.raises(HalConfigError, match="Command|torque_nm"):
+                active.write(wrong)
         assert active.state is State.ACTIVE
         active.write(active.shape.zero_command())
 

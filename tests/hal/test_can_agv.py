@@ -11,19 +11,27 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from rtloop.agv.heads import HeadSample
 from rtloop.agv.layout import build_track
 from rtloop.agv.manifest import write_manifest
-from rtloop.hal.can_agv import AGV_PROFILE, SPEED_MAX_M_S, CanAgvBackend, wheel_speeds_m_s
-from rtloop.hal.can_agv_receive import AgvOdometry, agv_measurement, decode_state
+from rtloop.hal.can_agv import AGV_PROFILE, CanAgvBackend
+from rtloop.hal.can_agv_receive import (
+    SPEED_MAX_M_S,
+    AgvOdometry,
+    agv_measurement,
+    decode_state,
+    wheel_command_m_s,
+)
 from rtloop.hal.can_backend import CanBackend
 from rtloop.hal.can_faults import CanLinkError
+from rtloop.hal.agv_mission import open_agv_backend
 from rtloop.hal.can_profile import ARM_PROFILE
+from rtloop.hal.errors import HalConfigError
 from rtloop.hal.clock import SteppedClock
-from rtloop.hal.records import Command
+from rtloop.hal.records import AgvCommand, AgvMeasurement
 from rtloop.hal.url import open_backend, parse_url
 from rtloop.tools.cli import main
 from rtloop.hal.wire import (
-    HeadReading,
     encode_wheel_command,
     encode_range_sensor,
     encode_reading_heads,
@@ -58,23 +66,24 @@ def test_first_odometry_reading_has_zero_speed_and_a_repeated_stamp_keeps_it() -
 
 
 def test_frames_become_one_measurement() -> None:
-    heads = [HeadReading(True, False, True, True, 255), HeadReading(True, True, False, False, 0),
-             HeadReading(False, True, False, True, 7), HeadReading(False, False, True, False, 9)]
+    heads = [HeadSample(1, 0, 1, 1, 255), HeadSample(1, 1, 0, 0, 0),
+             HeadSample(0, 1, 0, 1, 7), HeadSample(0, 0, 1, 0, 9)]
     samples = [decode_state(0, encode_reading_heads(heads, 1)),
                decode_state(1, encode_wheel_odometry(4096, 65535, 1)),
                decode_state(2, encode_range_sensor(1.25, 1))]
     m = agv_measurement(samples, AgvOdometry(4096), 2.5, 7)
-    assert m.heads[0].as_tuple() == (1, 0, 1, 1, 255) and m.heads[3].as_tuple() == (0, 0, 1, 0, 9)
-    assert m.position_rad == pytest.approx((math.tau, 65535 * TICK))
+    assert isinstance(m, AgvMeasurement) and m.heads == tuple(heads)   # one type, ints
+    assert all(type(v) is int for h in m.heads for v in h)
+    assert m.wheel_angle_rad == pytest.approx((math.tau, 65535 * TICK))
     assert (m.range_m, m.stamp_s, m.sequence, m.fresh) == (1.25, 2.5, 7, True)
     samples[2] = decode_state(2, encode_range_sensor(None, 2))
     assert agv_measurement(samples, AgvOdometry(4096), 2.5, 8).range_m is None
 
 
 def test_wheel_command_is_surface_speed_saturated_to_the_wire() -> None:
-    speeds, clipped = wheel_speeds_m_s(Command((0.0, 0.0), (6.0, -4.0)), 0.05)
+    speeds, clipped = wheel_command_m_s(AgvCommand((6.0, -4.0)), 0.05)
     assert speeds == pytest.approx((0.3, -0.2)) and not clipped
-    speeds, clipped = wheel_speeds_m_s(Command((0.0, 0.0), (1e4, 0.0)), 0.05)
+    speeds, clipped = wheel_command_m_s(AgvCommand((1e4, 0.0)), 0.05)
     assert speeds == (SPEED_MAX_M_S, 0.0) and clipped
 
 
@@ -115,6 +124,10 @@ def test_agv_drive_refuses_an_arm_url_up_front(tmp_path: Path,
                  "--hal", "slcan:///dev/pts/nonexistent", "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1, err
-    assert err.endswith("slcan:///dev/pts/nonexistent is the arm; rtloop agv drive needs an "
-                        "AGV backend such as slcan://PORT?plant=agv or sim://agv?track=MANIFEST")
-    assert "JOINT" not in err
+    assert "slcan:///dev/pts/nonexistent" in err and "AGV backend" in err and "JOINT" not in err
+
+
+def test_the_mission_opens_its_backend_with_the_registrys_device_check() -> None:
+    with pytest.raises(HalConfigError, match="slcan:///dev/pts/4 is the arm; rtloop agv drive "
+                                             r"needs an AGV backend such as slcan://PORT\?"):
+        open_agv_backend("slcan:///dev/pts/4", SteppedClock())
