@@ -48,7 +48,7 @@ from rtloop.firmware_sim.plant import ArmPlant
 from rtloop.hal.backend import Backend
 from rtloop.hal.clock import Clock
 from rtloop.hal.errors import HalConfigError, HalConnectionError
-from rtloop.hal.records import Command, Measurement, PlantShape
+from rtloop.hal.records import AnyCommand, Command, Measurement, PlantShape
 from rtloop.hal.url_options import Options, ParsedUrl
 
 if TYPE_CHECKING:
@@ -228,9 +228,9 @@ class SimBackend(Backend):
         self._last = Measurement(now, q, qd, fresh=True, sequence=self._sequence)
         return self._last
 
-    def _write(self, command: Command) -> None:
+    def _write(self, command: AnyCommand) -> None:
         plant = self.plant
-        assert plant is not None
+        assert plant is not None and isinstance(command, Command)  # write() checked the shape
         plant.advance_to(self.clock.now())
         plant.hold(command.torque_nm)
         self.writes += 1
