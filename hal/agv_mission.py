@@ -32,7 +32,6 @@ from rtloop.hal.backend import Backend
 from rtloop.hal.clock import Clock, PacedClock, SteppedClock
 from rtloop.hal.errors import HalConfigError
 from rtloop.hal.loop import ControlLoop, LoopSettings, StopFlag
-from rtloop.hal.records import AgvShape
 from rtloop.hal.sim_agv import AgvSimBackend
 from rtloop.hal.url import ParsedUrl, open_backend, split_url
 
@@ -166,16 +165,9 @@ def _fill_sim_url(parsed: ParsedUrl, world: WorldOptions) -> str:
 
 
 def open_agv_backend(url: str, clock: Clock) -> Backend:
-    """The backend of an AGV URL (UNCONFIGURED); refuses any other device before I/O.
-
-    The one place the mission opens a backend: with the backend registry this becomes
-    ``open_backend(url, clock, device="agv")``.
-    """
-    backend = open_backend(url, clock)
-    if not isinstance(backend.shape, AgvShape):
-        raise HalConfigError(f"--hal {url!r} is not an AGV backend ({backend.description}): "
-                             f"agv drive needs {AGV_URLS}")
-    return backend
+    """The backend of an AGV URL (UNCONFIGURED); the registry refuses any other device
+    before I/O, naming URLs that fit."""
+    return open_backend(url, clock, device="agv", command="rtloop agv drive")
 
 
 def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None,

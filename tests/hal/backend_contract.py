@@ -3,6 +3,10 @@
 A backend's test module subclasses ``BackendContract`` and sets ``url`` (and overrides
 ``make_clock`` or ``make_backend`` if it needs a peer or real time); pytest then runs every
 test below against it. ``advance()`` lets time pass between reads.
+
+The suite is device-neutral: commands are the backend's ``shape.zero_command()``, a sample
+is checked by ``check_sample`` and the commands the plant cannot take are ``wrong_commands``;
+a device whose records differ overrides those two hooks, not the tests.
 """
 
 from __future__ import annotations
@@ -15,7 +19,15 @@ import pytest
 from rtloop.hal.backend import Backend, State
 from rtloop.hal.clock import Clock, SteppedClock
 from rtloop.hal.errors import HalConfigError, HalError, HalStateError
-from rtloop.hal.records import AgvCommand, AgvMeasurement, AgvShape, Command, Measurement
+from rtloop.hal.records import (
+    AgvCommand,
+    AgvMeasurement,
+    AgvShape,
+    AnyCommand,
+    AnyMeasurement,
+    Command,
+    Measurement,
+)
 from rtloop.hal.url import open_backend
 
 
@@ -31,6 +43,26 @@ class BackendContract:
 
     def advance(self) -> None:
         self.clock.sleep_until(self.clock.now() + self.period_s)
+
+    def check_sample(self, backend: Backend, m: AnyMeasurement) -> None:
+        """A sample is its device's record, fits the plant shape and holds finite numbers."""
+        shape = backend.shape
+        if isinstance(shape, AgvShape):         # each device reads its own record
+            assert isinstance(m, AgvMeasurement)
+            assert len(m.heads) == shape.n_heads
+            values = m.wheel_angle_rad + m.wheel_speed_rad_s
+        else:
+            assert isinstance(m, Measurement)
+            assert len(m.position_rad) == shape.n_joints
+            values = m.position_rad + m.velocity_rad_s
+        assert all(math.isfinite(x) for x in values)
+
+    def wrong_commands(self, backend: Backend) -> list[AnyCommand]:
+        """Commands this plant cannot take: another device's record, a wrong length."""
+        shape = backend.shape
+        if isinstance(shape, AgvShape):         # the arm's record does not fit the AGV
+            return [Command((0.0, 0.0))]
+        return [Command((0.0,) * (shape.n_joints + 1)), AgvCommand((0.0, 0.0))]
 
     @pytest.fixture
     def backend(self) -> Iterator[Backend]:
@@ -59,17 +91,7 @@ class BackendContract:
     def test_inactive_reads_but_refuses_commands(self, backend: Backend) -> None:
         backend.configure()
         assert backend.state is State.INACTIVE
-        m = backend.read()
-        shape = backend.shape
-        if isinstance(shape, AgvShape):         # each device reads its own record
-            assert isinstance(m, AgvMeasurement)
-            assert len(m.heads) == shape.n_heads
-            values = m.wheel_angle_rad + m.wheel_speed_rad_s
-        else:
-            assert isinstance(m, Measurement)
-            assert len(m.position_rad) == shape.n_joints
-            values = m.position_rad + m.velocity_rad_s
-        assert all(math.isfinite(x) for x in values)
+        self.check_sample(backend, backend.read())
         with pytest.raises(HalStateError, match="INACTIVE"):
             backend.write(backend.shape.zero_command())
         with pytest.raises(HalStateError):
@@ -79,6 +101,7 @@ class BackendContract:
         stamps = []
         for _ in range(5):
             m = active.read()
+            self.check_sample(active, m)
             stamps.append(m.stamp_s)
             active.write(active.shape.zero_command())
             self.advance()
@@ -86,16 +109,11 @@ class BackendContract:
         assert active.state is State.ACTIVE
 
     def test_a_command_of_the_wrong_shape_is_refused_without_fault(self, active: Backend) -> None:
-        shape = active.shape
-        if isinstance(shape, AgvShape):         # the arm's record does not fit the AGV
-            with pytest.raises(HalConfigError, match="AgvCommand"):
-                active.write(Command((0.0, 0.0)))
-        else:
-            with pytest.raises(HalConfigError, match="torque_nm"):
-                active.write(Command((0.0,) * (shape.n_joints + 1)))
-            with pytest.raises(HalConfigError, match="Command"):
-                active.write(AgvCommand((0.0, 0.0)))
+        for wrong in self.wrong_commands(active):
+            with pytest.raises(HalConfigError, match="Command|torque_nm"):
+                active.write(wrong)
         assert active.state is State.ACTIVE
+        active.write(active.shape.zero_command())
 
     def test_deactivate_then_reactivate(self, active: Backend) -> None:
         active.deactivate()
