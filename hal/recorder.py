@@ -2,12 +2,20 @@
 
 The loop writes row ``i`` of the current chunk's arrays and calls ``commit()``; when a
 chunk is full it is appended to ``chunks`` (never touched again) and a fresh one, allocated
-in advance, takes its place. ``arrays()`` concatenates everything recorded so far; the log
-writer thread reads only completed chunks.
+in advance, takes its place. ``arrays()`` concatenates everything recorded so far.
+
+The log writer thread reads with ``rows_since(start)``: every committed row, including those of
+the chunk being filled, so what a flush writes is not limited to whole chunks (the loss on a
+crash is the flush interval, not a chunk). A row is committed once ``row`` has moved past it,
+and the loop never writes a committed row again, so the writer can read it while the loop
+fills the next ones. The chunk swap is the one moment where ``chunks``, ``cur`` and ``row``
+change together: a sequence counter (odd during the swap, a seqlock) lets the reader take a
+consistent snapshot without a lock on the control path.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping
 
 import numpy as np
@@ -25,6 +33,7 @@ class Recorder:
         self.chunk_rows = chunk_rows
         self.chunks: list[dict[str, np.ndarray]] = []
         self.row = 0
+        self._swaps = 0  # odd while a full chunk is being replaced (see the module docstring)
         self.cur = self._allocate()
         self._spare = self._allocate()
 
@@ -41,9 +50,11 @@ class Recorder:
         """Finish the current row."""
         self.row += 1
         if self.row == self.chunk_rows:
+            self._swaps += 1
             self.chunks.append(self.cur)
             self.cur, self._spare = self._spare, self._allocate()
             self.row = 0
+            self._swaps += 1
 
     @property
     def rows(self) -> int:
@@ -58,3 +69,29 @@ class Recorder:
             return {k: np.empty((0, *shape), dtype=dtype)
                     for k, (shape, dtype) in self.fields.items()}
         return {k: np.concatenate([p[k] for p in parts]) for k in self.fields}
+
+    def rows_since(self, start: int) -> tuple[list[dict[str, np.ndarray]], int]:
+        """The committed rows ``[start, end)`` as views of the chunks, and ``end``.
+
+        Safe to call from another thread while the loop records (see the module docstring).
+        """
+        if start < 0:
+            raise ValueError(f"start = {start!r}: must be >= 0")
+        while True:
+            swaps = self._swaps
+            if swaps & 1:  # the loop is swapping chunks: let it finish (microseconds)
+                time.sleep(0)
+                continue
+            n, cur, row = len(self.chunks), self.cur, self.row
+            if self._swaps == swaps:
+                break
+        size = self.chunk_rows
+        end = n * size + row
+        parts = []
+        c = start // size
+        while c * size < end:
+            src = self.chunks[c] if c < n else cur
+            lo, hi = max(start - c * size, 0), min(end - c * size, size)
+            parts.append({k: v[lo:hi] for k, v in src.items()})
+            c += 1
+        return parts, max(end, start)

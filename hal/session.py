@@ -22,7 +22,9 @@ import numpy as np
 from rtloop.hal.adapter import Adapter
 from rtloop.hal.clock import Clock, PacedClock, SteppedClock
 from rtloop.hal.log import LogWriter, export_csv
-from rtloop.hal.loop import ControlLoop, LoopResult, LoopSettings, Outcome, StopFlag, log_fields
+from rtloop.hal.log_meta import provenance
+from rtloop.hal.log_truth import with_truth
+from rtloop.hal.loop import ControlLoop, LoopResult, LoopSettings, Outcome, StopFlag
 from rtloop.hal.realtime import NONE, RealtimeOptions, RealtimeSession, RtItem
 from rtloop.hal.recorder import Recorder
 from rtloop.hal.timing import timing_stats
@@ -38,7 +40,7 @@ class RunSpec:
     csv_path: Path | None = None
     realtime: RealtimeOptions = field(default_factory=RealtimeOptions)
     spin_s: float = 300e-6
-    flush_every_s: float = 1.0
+    flush_every_s: float | None = None  # None: the log format's default (LogWriter)
     meta: dict[str, Any] = field(default_factory=dict)
 
 
@@ -77,9 +79,14 @@ def run_session(spec: RunSpec, controller: Any, adapter: Adapter, config: Any = 
     """Run ``controller`` over ``spec.url``; see the module docstring for the sequence."""
     clock: Clock = SteppedClock() if spec.stepped else PacedClock(spec.spin_s)
     backend = open_backend(spec.url, clock, config)
-    recorder = Recorder(log_fields(adapter, backend))
+    adapter, fields = with_truth(adapter, backend)  # sim:// with an imperfect sensor
+    recorder = Recorder(fields)
     meta = dict(spec.meta, url=spec.url, stepped=spec.stepped, loop=asdict(spec.loop),
                 backend=backend.description)
+    if spec.log_path is not None:  # what it takes to reproduce the run
+        meta["provenance"] = provenance(spec.url, getattr(backend, "settings", None),
+                                        config if config is not None
+                                        else getattr(backend, "config", None))
     writer_prio = 1 if not spec.stepped and spec.realtime.fifo_priority else None
     writer = (LogWriter(spec.log_path, recorder, meta, adapter.derive, spec.flush_every_s,
                         writer_prio) if spec.log_path is not None else None)

@@ -185,3 +185,16 @@ class SimBackend(Backend):
         self.writes += 1
         self.last_command = command
 
+
+    def truth(self) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
+        """The plant's true (q, qd) now: between ``read()`` and ``write()`` (where the loop asks,
+        see ``hal.log_truth``), the state at the last sample, beside its measurement. None when
+        the sensor is ideal (no quantisation, no noise: the measurement is the truth); NaN
+        before ``configure()``."""
+        s = self.settings
+        if not (s.counts_per_rev or s.noise_rad or s.noise_rad_s):
+            return None
+        if self.plant is None:
+            nan = (float("nan"),) * self.shape.n_joints
+            return nan, nan
+        return tuple(self.plant.q), tuple(self.plant.qd)

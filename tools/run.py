@@ -3,15 +3,15 @@
 The loop reads the backend, steps the controller and writes the command every period
 (absolute deadlines); --stepped runs on simulated time as fast as possible, --paced in
 real time with the real-time options (SCHED_FIFO, affinity, mlockall, GC freeze, spin
-tail), each reported at start. The time series goes to --log (NumPy .npz; see
-docs/architecture.md) and a summary table ends the run.
+tail), each reported at start. The time series goes to --log (MCAP, append-only, or NumPy
+for a .npz name; see docs/architecture.md) and a summary table ends the run.
 
 exit codes: 0 completed, 1 fault or stale-measurement stop, 2 usage/URL/config error,
 130 SIGINT, 143 SIGTERM.
 
 examples:
   rtloop run --hal "sim://tomei3?payload_kg=0&initial_error_mm=412" --controller apd \\
-      --duration 5 --log out/run.npz          # scenario fig4, same result as casestudy
+      --duration 5 --log out/run.mcap         # scenario fig4, same result as casestudy
   rtloop run --hal "sim://tomei3?counts_per_rev=65536&noise_rad_s=0.01&seed=3" \\
       --controller pid_g --paced --duration 3
 """
@@ -57,7 +57,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                       help="simulated time, as fast as possible (default for sim://)")
     mode.add_argument("--paced", dest="stepped", action="store_false",
                       help="real time (default for every other backend)")
-    p.add_argument("--log", type=Path, metavar="FILE", help="write the time series (.npz)")
+    p.add_argument("--log", type=Path, metavar="FILE",
+                   help="write the time series: MCAP (run.mcap, Foxglove/PlotJuggler), or "
+                        "NumPy for a .npz name")
     p.add_argument("--csv", type=Path, metavar="FILE", help="also export it as CSV")
     p.add_argument("--max-stale", type=int, default=10, metavar="N",
                    help="stop after N consecutive stale measurements (default 10)")
@@ -70,8 +72,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cpu", type=int, metavar="N", help="pin the loop to CPU N")
     p.add_argument("--no-mlock", action="store_true", help="do not mlockall")
     p.add_argument("--no-gc-freeze", action="store_true", help="leave the GC running")
-    p.add_argument("--flush-s", type=float, default=1.0, metavar="S",
-                   help="rewrite the log every S seconds, 0 = at the end only (default 1)")
+    p.add_argument("--flush-s", type=float, default=None, metavar="S",
+                   help="write the log every S seconds, 0 = at the end only (default 0.1 "
+                        "for MCAP, 1 for .npz, which rewrites the whole file each time)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
