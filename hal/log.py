@@ -112,8 +112,8 @@ class LogWriter:
     """Persist a ``Recorder`` to ``path`` from a background thread (see module docstring).
 
     ``flush_every_s``: None = the format's default, 0 = at the end only. ``flushes`` counts
-    the flushes that wrote rows and ``bytes_per_flush`` keeps the file growth of the last ones
-    (what the benchmark and the tests read).
+    the flushes that wrote rows and ``bytes_per_flush`` keeps the bytes each of the last 100
+    wrote (MCAP: the new chunk; npz: the whole file), which the benchmark and tests read.
     """
 
     def __init__(self, path: str | Path, recorder: Recorder, meta: dict[str, Any],
@@ -184,18 +184,12 @@ class LogWriter:
             block = {k: np.concatenate([p[k] for p in parts]) for k in self.recorder.fields}
             if self.derive is not None:
                 block.update(self.derive(block))
-            size = self._size()
             self._sink.append(block)
             self._sync(force=False)
-            self.bytes_per_flush = (self.bytes_per_flush + [self._size() - size])[-100:]
+            self.bytes_per_flush = (self.bytes_per_flush + [self._sink.bytes_last_flush])[-100:]
             self._written = end
             self.flushes += 1
             return n
-
-    def _size(self) -> int:
-        if self._file is not None:
-            return self._file.tell()
-        return self.path.stat().st_size if self.path.exists() else 0
 
     def _sync(self, force: bool) -> None:
         if self._file is None:

@@ -134,6 +134,7 @@ class McapSink:
                                "demand; install mcap 1.x")
         self.writer.start(profile="", library=library)
         self.rows = 0
+        self.bytes_last_flush = 0
         by_topic: dict[str, list[str]] = {}
         for name in self.fields:
             by_topic.setdefault(topic_of(name), []).append(name)
@@ -158,6 +159,7 @@ class McapSink:
         stamps = np.rint(np.nan_to_num(t, nan=0.0, posinf=0.0, neginf=0.0).clip(0.0, 9e9)
                          * 1e9).astype(np.int64).tolist()
         seqs = range(self.rows, self.rows + n)
+        start = self.stream.tell()
         add = self.writer.add_message
         for cid, names, template in self.topics:
             cols: list[list[Any]] = []
@@ -167,6 +169,7 @@ class McapSink:
                 add(cid, ns, (template % values).encode(), ns, seq & 0xFFFFFFFF)
         self.writer._Writer__finalize_chunk()  # type: ignore[attr-defined]
         self.rows += n
+        self.bytes_last_flush = self.stream.tell() - start
 
     def finish(self, final_meta: Mapping[str, Any]) -> None:
         """``final_meta`` as the summary metadata, the whole metadata as the attachment

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 SUBCOMMANDS: dict[str, str] = {
     "agv": "rtloop.tools.agv",
     "casestudy": "rtloop.tools.casestudy",
+    "export": "rtloop.tools.export",
     "firmware": "rtloop.tools.firmware",
     "fixedpoint": "rtloop.tools.fixedpoint",
     "gains": "rtloop.tools.gains",

@@ -2,10 +2,12 @@
 
 Draws four panels to a PNG (default: the log's name with .png): end-effector error (mm,
 log scale), joint torques (N m), the payload estimate (kg) and the histogram of the loop's
-wake-up lateness (us). Logs cut short (Ctrl-C, kill) plot what they hold.
+wake-up lateness (us). Reads both log formats (MCAP and .npz, whatever the name); logs cut
+short (Ctrl-C, kill -9, a run still going) plot what they hold. A file that is no run log
+exits 2 with one line.
 
 examples:
-  rtloop plot out/run.npz
+  rtloop plot out/run.mcap
   rtloop plot out/run.npz --out out/run_plot.png
 """
 
@@ -18,7 +20,7 @@ import numpy as np
 
 from rtloop.hal.log import load_log
 
-HELP = "plot a run log (.npz): error, torque, payload estimate, lateness histogram"
+HELP = "plot a run log (.mcap or .npz): error, torque, payload estimate, lateness histogram"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -27,8 +29,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    arrays, meta = load_log(args.log)
     out = args.out or args.log.with_suffix(".png")
+    if not out.parent.is_dir():
+        raise FileNotFoundError(f"--out {str(out)!r}: directory {str(out.parent)!r} does not "
+                                "exist")
+    arrays, meta = load_log(args.log)
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -37,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     fig, ax = plt.subplots(2, 2, figsize=(11, 7))
     title = f"{meta.get('controller', '?')} on {meta.get('url', '?')}: {meta.get('outcome', '?')}"
     fig.suptitle(title, fontsize=10)
-    if "error_mm" in arrays:
+    if "error_mm" in arrays and len(t):
         ax[0, 0].semilogy(t, np.maximum(arrays["error_mm"], 1e-6))
     ax[0, 0].set(xlabel="t (s)", ylabel="end-effector error (mm)", title="error")
     if "torque_nm" in arrays:

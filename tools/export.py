@@ -1,0 +1,53 @@
+"""Convert a run log: MCAP to .npz or CSV, .npz to MCAP or CSV (`rtloop export`).
+
+Reads either format (whatever the name; a log cut short converts what it holds) and writes
+each output asked for: --npz (one NumPy array per signal plus meta_json), --csv (one column
+per element, no metadata), --mcap (the native format, e.g. to open an old .npz log in
+Foxglove or PlotJuggler). Every output directory is checked before the log is read. A file
+that is no run log exits 2 with one line.
+
+examples:
+  rtloop export out/run.mcap --npz out/run.npz
+  rtloop export out/run.mcap --csv out/run.csv
+  rtloop export out/old.npz --mcap out/old.mcap
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rtloop.hal.log import export_csv, load_log, save_npz, write_mcap
+
+HELP = "convert a run log: .mcap -> .npz or CSV, .npz -> .mcap or CSV"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("log", type=Path, metavar="LOG", help="run log written by rtloop run --log")
+    p.add_argument("--npz", type=Path, metavar="OUT", help="write a NumPy .npz run log")
+    p.add_argument("--csv", type=Path, metavar="OUT", help="write a CSV table")
+    p.add_argument("--mcap", type=Path, metavar="OUT", help="write an MCAP run log")
+
+
+def run(args: argparse.Namespace) -> int:
+    outputs = [(flag, path) for flag, path in (("--npz", args.npz), ("--csv", args.csv),
+                                               ("--mcap", args.mcap)) if path is not None]
+    if not outputs:
+        raise ValueError("nothing to do: give at least one of --npz OUT, --csv OUT, --mcap OUT")
+    for flag, path in outputs:
+        if not path.parent.is_dir():
+            raise FileNotFoundError(f"{flag} {str(path)!r}: directory {str(path.parent)!r} "
+                                    "does not exist")
+        if path.resolve() == args.log.resolve():
+            raise ValueError(f"{flag} {str(path)!r}: is the input log; give another name")
+    arrays, meta = load_log(args.log)
+    if args.npz is not None:
+        save_npz(args.npz, arrays, meta)
+    if args.csv is not None:
+        export_csv(arrays, args.csv)
+    if args.mcap is not None:
+        write_mcap(args.mcap, arrays, meta)
+    rows = meta.get("rows", len(arrays.get("cycle", ())))
+    for _, path in outputs:
+        print(f"written {path} ({rows} cycles)")
+    return 0
