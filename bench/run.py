@@ -1,7 +1,8 @@
 """Benchmark harness: `python -m bench.run [--out FILE] [NAME ...]`.
 
 Runs every ``bench/bench_*.py`` module (or the named ones), each exposing
-``run() -> dict`` of measured figures, prints them as a table and writes all of
+``run() -> dict`` of measured figures (``run(soak_s=...)`` for those with a soak, given by
+``--soak-s``), prints them as a table and writes all of
 them as one JSON object keyed by module name (``out/bench.json`` by default).
 Speed targets live here, never in tests.
 """
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import inspect
 import json
 import pkgutil
 import platform
@@ -44,7 +46,12 @@ def main(argv: list[str] | None = None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("names", nargs="*", help=f"benchmarks to run (default all: {discover()})")
     parser.add_argument("--out", type=Path, default=Path("out/bench.json"))
+    parser.add_argument("--soak-s", type=float, metavar="S",
+                        help="length of the soak runs of the benchmarks that have one "
+                             "(bench_log: default 600 s)")
     args = parser.parse_args(argv)
+    if args.soak_s is not None and not (0 < args.soak_s < float("inf")):
+        parser.error(f"--soak-s {args.soak_s!r}: must be a finite number of seconds > 0")
     names = args.names or discover()
     unknown = sorted(set(names) - set(discover()))
     if unknown:
@@ -55,7 +62,10 @@ def main(argv: list[str] | None = None) -> int:
     for name in names:
         print(f"running bench_{name} ...", file=sys.stderr, flush=True)
         t0 = time.perf_counter()
-        results[name] = importlib.import_module(f"bench.bench_{name}").run()
+        module_run = importlib.import_module(f"bench.bench_{name}").run
+        kwargs = ({"soak_s": args.soak_s} if args.soak_s is not None
+                  and "soak_s" in inspect.signature(module_run).parameters else {})
+        results[name] = module_run(**kwargs)
         results[name]["_wall_s"] = round(time.perf_counter() - t0, 2)
     results["_machine"] = {"python": platform.python_version(), "machine": platform.machine(),
                            "time": time.strftime("%Y-%m-%dT%H:%M:%S")}

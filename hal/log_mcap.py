@@ -177,7 +177,7 @@ class McapSink:
         self.writer.add_metadata("rtloop.summary", _json_values(final_meta))
         self.writer.add_attachment(0, 0, "run.json", "application/json",
                                    json.dumps(self.meta | dict(final_meta), default=str).encode())
-        self.writer.finish()
+        self.writer.finish()  # type: ignore[no-untyped-call]
 
 
 def _json_values(meta: Mapping[str, Any]) -> dict[str, str]:

@@ -226,8 +226,9 @@ def test_a_file_that_is_no_run_log_gives_one_line(tmp_path: Path, kind: str,
         "Python objects", "")
     assert main(["plot", str(path), "--out", str(tmp_path / "p.png")]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "allow_pickle" not in err and "not" in err or \
-        "damaged" in err or "truncated" in err
+    assert len(err.splitlines()) == 1 and "allow_pickle" not in err
+    assert err.startswith("rtloop plot: error: ") and str(path) in err
+    assert "run log" in err, err
 
 
 def test_export_converts_both_ways(tmp_path: Path, noisy_logs: tuple[Path, Path],
