@@ -16,12 +16,13 @@ Layout (what Foxglove and PlotJuggler open without a plug-in):
   real-time report, last command, zero_written, rows, complete) plus the attachment
   ``run.json`` (the whole final metadata as one JSON document). Each metadata value is JSON.
 
-One message per cycle, not blocks of cycles: measured here (1 kHz, zstd), a message per cycle
-costs the writer thread about 18 us per cycle and a block of 100 cycles per message about 11 us,
-but the block's ``json.dumps`` is one C call that holds the GIL for 250-400 us, which delays the
-loop's wake-up by as much (a late cycle at the 200 us threshold); per-cycle messages are short
-``%`` formats (a few us each) between which the loop takes the GIL back, and the tools plot them
-as time series directly. Each flush closes one zstd chunk holding every new row of every topic,
+One message per cycle, not blocks of cycles: measured here (1 kHz, zstd, the timing and joint
+groups alone), a message per cycle costs the writer thread about 18 us per cycle and a block of
+100 cycles per message about 11 us, but the block's ``json.dumps`` is one C call that holds the
+GIL for 250-400 us, which delays the loop's wake-up by as much (a late cycle at the 200 us
+threshold); per-cycle messages are short ``%`` formats (a few us each) between which the loop
+takes the GIL back, and the tools plot them as time series directly (``bench/bench_log.py``
+measures the whole writer path). Each flush closes one zstd chunk holding every new row of every topic,
 so a flush costs the same whatever the length of the run; there are no per-message index
 records (they would add 16 bytes per message; readers use the chunk index).
 
