@@ -22,9 +22,9 @@ groups alone), a message per cycle costs the writer thread about 18 us per cycle
 GIL for 250-400 us, which delays the loop's wake-up by as much (a late cycle at the 200 us
 threshold); per-cycle messages are short ``%`` formats (a few us each) between which the loop
 takes the GIL back, and the tools plot them as time series directly (``bench/bench_log.py``
-measures the whole writer path). Each flush closes one zstd chunk holding every new row of every topic,
-so a flush costs the same whatever the length of the run; there are no per-message index
-records (they would add 16 bytes per message; readers use the chunk index).
+measures the whole writer path). Each flush closes one zstd chunk holding every new row of
+every topic, so a flush costs the same whatever the length of the run; there are no
+per-message index records (they would add 16 bytes per message; readers use the chunk index).
 
 Reading (``read_mcap``) streams the records, so a file without its summary (the run was killed,
 or is still being written) loads up to its last whole chunk; a cut inside a chunk loses that
