@@ -23,6 +23,8 @@ import numpy as np
 from rtloop.hal.adapter import Adapter
 from rtloop.hal.clock import Clock, PacedClock, SteppedClock
 from rtloop.hal.log import LogWriter, export_csv
+from rtloop.hal.log_meta import provenance
+from rtloop.hal.log_truth import with_truth
 from rtloop.hal.loop import (
     ControlLoop,
     LoopResult,
@@ -30,7 +32,6 @@ from rtloop.hal.loop import (
     Outcome,
     StopFlag,
     check_period,
-    log_fields,
 )
 from rtloop.hal.realtime import NONE, RealtimeOptions, RealtimeSession, RtItem
 from rtloop.hal.recorder import Recorder
@@ -55,11 +56,13 @@ class RunSpec:
     csv_path: Path | None = None
     realtime: RealtimeOptions = field(default_factory=RealtimeOptions)
     spin_s: float = 300e-6
-    flush_every_s: float = 1.0
+    flush_every_s: float | None = None  # None: the log format's default (LogWriter)
     meta: dict[str, Any] = field(default_factory=dict)
     device: str | None = None
     plant: Any = None
     command: str = "this command"
+    #: the resolved configuration, recorded in the log's provenance (never given to the HAL)
+    config: Any = None
 
 
 @dataclass
@@ -102,9 +105,13 @@ def run_session(spec: RunSpec, controller: Any, adapter: Adapter, *,
     clock: Clock = SteppedClock() if spec.stepped else PacedClock(spec.spin_s)
     backend = open_backend(spec.url, clock, spec.device, plant=spec.plant,
                            command=spec.command)
-    recorder = Recorder(log_fields(adapter, backend))
+    adapter, fields = with_truth(adapter, backend)  # sim:// with an imperfect sensor
+    recorder = Recorder(fields)
     meta = dict(spec.meta, url=spec.url, stepped=spec.stepped, loop=asdict(spec.loop),
                 backend=backend.description)
+    if spec.log_path is not None:  # what it takes to reproduce the run
+        meta["provenance"] = provenance(spec.url, getattr(backend, "settings", None),
+                                        spec.config)
     writer_prio = 1 if not spec.stepped and spec.realtime.fifo_priority else None
     writer = (LogWriter(spec.log_path, recorder, meta, adapter.derive, spec.flush_every_s,
                         writer_prio) if spec.log_path is not None else None)

@@ -19,6 +19,7 @@ from rtloop.tools.numbers import OneLineParser
 SUBCOMMANDS: dict[str, str] = {
     "agv": "rtloop.tools.agv",
     "casestudy": "rtloop.tools.casestudy",
+    "export": "rtloop.tools.export",
     "firmware": "rtloop.tools.firmware",
     "fixedpoint": "rtloop.tools.fixedpoint",
     "gains": "rtloop.tools.gains",
