@@ -54,8 +54,8 @@ def _pattern() -> tuple[dict[str, np.ndarray], ArmAdapter, dict[str, Any]]:
     config = load_config()
     adapter = ArmAdapter(config.controller.setpoint_rad, config.robot.params.link_lengths_m)
     spec = RunSpec(URL, LoopSettings(1.0 / RATE_HZ, 20.0), stepped=True)
-    r = run_session(spec, make_regulator("apd", config), adapter, config)
-    _, fields = with_truth(adapter, open_backend(URL, SteppedClock(), config))
+    r = run_session(spec, make_regulator("apd", config), adapter)
+    _, fields = with_truth(adapter, open_backend(URL, SteppedClock(), "arm"))
     return {k: r.arrays[k] for k in fields}, adapter, fields
 
 
@@ -165,7 +165,7 @@ def soak(soak_s: float) -> dict[str, Any]:
         spec = RunSpec("sim://tomei3?payload_kg=0&initial_error_mm=412",
                        LoopSettings(1.0 / RATE_HZ, soak_s, late_threshold_s=LATE_S),
                        stepped=False, log_path=log, realtime=RealtimeOptions())
-        r = run_session(spec, make_regulator("apd", config), adapter, config)
+        r = run_session(spec, make_regulator("apd", config), adapter)
         size_mb = log.stat().st_size / 1e6
     late, t = r.arrays["lateness_s"], r.arrays["deadline_s"]
     cycles = r.arrays["cycle"]

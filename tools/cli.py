@@ -57,7 +57,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # a usage error (one line already printed) is exit code 2
+        if exc.code == EXIT_USAGE:
+            return EXIT_USAGE
+        raise  # --help: exit 0
     try:
         code = int(args._run(args))
     except KeyboardInterrupt:

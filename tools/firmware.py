@@ -47,6 +47,7 @@ from rtloop.firmware_sim.drive import DriveSettings
 from rtloop.firmware_sim.faults import GRAMMAR, FaultSpec, parse_fault
 from rtloop.firmware_sim.node import FirmwareNode, NodeSettings
 from rtloop.hal.wire import ENCODER_COUNTS_PER_REV
+from rtloop.tools.numbers import Number, integer, non_negative, positive
 
 HELP = "play the arm drive or the AGV base + plant as a CAN node (socketcan:// or SLCAN pty)"
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -69,30 +70,33 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", help="TOML configuration (default: the paper's arm)")
     p.add_argument("--scenario", choices=[s.name for s in SCENARIOS],
                    help="case-study scenario: sets --payload-kg and --initial-error-mm")
-    p.add_argument("--payload-kg", type=float, metavar="KG",
+    p.add_argument("--payload-kg", type=non_negative("KG", "kg", 1e3), metavar="KG",
                    help="true payload (default: [robot] payload_kg of the config)")
     start = p.add_mutually_exclusive_group()
-    start.add_argument("--initial-error-mm", type=float, metavar="MM",
+    start.add_argument("--initial-error-mm", type=non_negative("MM", "mm", 999.0), metavar="MM",
                        help="start at rest at q0 - delta(1,1,1), this far from the set point")
     start.add_argument("--q-init", metavar="RAD,RAD,RAD", help="start at rest here")
-    p.add_argument("--counts-per-rev", type=int, default=ENCODER_COUNTS_PER_REV, metavar="N",
+    p.add_argument("--counts-per-rev", type=integer("N", "counts per revolution", 1, 1 << 23),
+                   default=ENCODER_COUNTS_PER_REV, metavar="N",
                    help="encoder counts per revolution (default 2^20)")
-    p.add_argument("--period-ms", type=float, metavar="MS",
+    p.add_argument("--period-ms", type=Number("MS", "ms", 0.01, 1000.0), metavar="MS",
                    help=f"physics step and state period (default 1, agv {AGV_PERIOD_S * 1e3:g})")
     p.add_argument("--lockstep", action="store_true",
                    help="one physics step per valid torque command, states right after")
-    p.add_argument("--watchdog-ms", type=float, metavar="MS",
+    p.add_argument("--watchdog-ms", type=positive("MS", "ms", 600_000.0), metavar="MS",
                    help=f"command watchdog (default 5, agv {AGV_WATCHDOG_PERIODS} periods, "
                    f"lockstep {LOCKSTEP_WATCHDOG_S * 1e3:g})")
-    p.add_argument("--max-delta-counter", type=int, default=2, metavar="N",
+    p.add_argument("--max-delta-counter", type=integer("N", "counter steps", 1, 14), default=2,
+                   metavar="N",
                    help="largest command counter step still fresh (default 2)")
-    p.add_argument("--host-heartbeat-ms", type=float, metavar="MS",
+    p.add_argument("--host-heartbeat-ms", type=positive("MS", "ms", 600_000.0), metavar="MS",
                    help="latch HOST_HEARTBEAT_LOST after this long without one (default off)")
     p.add_argument("--fault", action="append", default=[], metavar="SPEC",
                    help=f"inject a fault, repeatable: {GRAMMAR}")
-    p.add_argument("--duration", type=float, default=0.0, metavar="S",
+    p.add_argument("--duration", type=non_negative("S", "s, 0 = until SIGINT/SIGTERM"),
+                   default=0.0, metavar="S",
                    help="stop after S seconds, 0 = until SIGINT/SIGTERM (default 0)")
-    p.add_argument("--spin-us", type=float, default=200.0, metavar="US",
+    p.add_argument("--spin-us", type=non_negative("US", "us", 1e5), default=200.0, metavar="US",
                    help="busy-wait tail before each paced deadline (default 200)")
 
 

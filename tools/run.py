@@ -33,6 +33,7 @@ from rtloop.hal.report import format_summary
 from rtloop.hal.session import RunSpec, run_session
 from rtloop.hal.sim import arm_from_config
 from rtloop.hal.url import parse_url
+from rtloop.tools.numbers import Number, integer, non_negative, positive, vector
 from rtloop.tools.progress import Progress
 
 HELP = "run a controller against a HAL backend (sim://, socketcan://, ...) in the loop"
@@ -48,10 +49,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"regulator: {', '.join(sorted(REGULATORS))}, or a fixed-point one "
                         "(pd_fixed, apd_fixed, ...)")
     p.add_argument("--config", help="TOML configuration (default: the paper's arm)")
-    p.add_argument("--setpoint", metavar="RAD,RAD,RAD", help="set point q0 (default: config)")
-    p.add_argument("--duration", type=float, default=5.0, metavar="S",
+    p.add_argument("--setpoint", metavar="RAD,RAD,RAD", type=vector(3, Number("RAD", "rad",
+                   -1e3, 1e3)), help="set point q0 (default: config)")
+    p.add_argument("--duration", type=non_negative("S", "s, 0 = until Ctrl-C"), default=5.0,
+                   metavar="S",
                    help="run length in s, 0 = until Ctrl-C (default 5)")
-    p.add_argument("--period", type=float, metavar="S",
+    p.add_argument("--period", type=Number("S", "s", 1e-5, 1.0), metavar="S",
                    help="loop period (default: a fixed-point controller's own period, else "
                         "[simulation] period_s of the config)")
     mode = p.add_mutually_exclusive_group()
@@ -63,38 +66,29 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="write the time series: MCAP (run.mcap, Foxglove/PlotJuggler), or "
                         "NumPy for a .npz name")
     p.add_argument("--csv", type=Path, metavar="FILE", help="also export it as CSV")
-    p.add_argument("--max-stale", type=int, default=10, metavar="N",
+    p.add_argument("--max-stale", type=integer("N", "cycles", 1, 10**6), default=10, metavar="N",
                    help="stop after N consecutive stale measurements (default 10)")
-    p.add_argument("--late-us", type=float, default=200.0, metavar="US",
+    p.add_argument("--late-us", type=positive("US", "us", 1e6), default=200.0, metavar="US",
                    help="a cycle woken later than this is counted late (default 200)")
-    p.add_argument("--spin-us", type=float, default=300.0, metavar="US",
+    p.add_argument("--spin-us", type=non_negative("US", "us", 1e5), default=300.0, metavar="US",
                    help="busy-wait tail before each deadline, paced only (default 300)")
-    p.add_argument("--priority", type=int, default=50, metavar="N",
+    p.add_argument("--priority", type=integer("N", "SCHED_FIFO priority, 0 = normal", 0, 99),
+                   default=50, metavar="N",
                    help="SCHED_FIFO priority, 0 = normal scheduler (default 50)")
-    p.add_argument("--cpu", type=int, metavar="N", help="pin the loop to CPU N")
+    p.add_argument("--cpu", type=integer("N", "CPU number", 0, 4095), metavar="N",
+                   help="pin the loop to CPU N")
     p.add_argument("--no-mlock", action="store_true", help="do not mlockall")
     p.add_argument("--no-gc-freeze", action="store_true", help="leave the GC running")
-    p.add_argument("--flush-s", type=float, default=None, metavar="S",
+    p.add_argument("--flush-s", type=non_negative("S", "s, 0 = at the end only", 3600.0),
+                   default=None, metavar="S",
                    help="write the log every S seconds, 0 = at the end only (default 0.1 "
                         "for MCAP, 1 for .npz, which rewrites the whole file each time)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def _setpoint(text: str | None) -> tuple[float, ...] | None:
-    if text is None:
-        return None
-    try:
-        values = tuple(float(x) for x in text.split(","))
-    except ValueError:
-        values = ()
-    if len(values) != 3:
-        raise ValueError(f"--setpoint {text!r}: expected three comma-separated angles in rad")
-    return values
-
-
 def run(args: argparse.Namespace) -> int:
     config = load_config(args.config)
-    q0 = _setpoint(args.setpoint)
+    q0 = args.setpoint
     if q0 is not None:
         config = dataclasses.replace(
             config, controller=dataclasses.replace(config.controller, setpoint_rad=q0))
@@ -105,12 +99,9 @@ def run(args: argparse.Namespace) -> int:
     controller = make_regulator(args.controller, config,
                                 true_payload_kg=config.robot.payload_kg if true_payload is None
                                 else true_payload)
-    if args.duration < 0:
-        raise ValueError(f"--duration {args.duration:g}: must be > 0 s, or 0 to run until "
-                         "Ctrl-C")
     built_for = fixed_period_s(controller)  # a fixed-step law's period is the default
-    loop = LoopSettings(args.period or built_for or config.simulation.period_s,
-                        args.duration if args.duration > 0 else None,
+    period = args.period if args.period is not None else built_for or config.simulation.period_s
+    loop = LoopSettings(period, args.duration if args.duration > 0 else None,
                         args.max_stale, args.late_us * 1e-6)
     if built_for is not None:
         check_period(controller, loop, fix=(

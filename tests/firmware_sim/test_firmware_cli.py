@@ -15,12 +15,12 @@ from rtloop.tools.cli import main
     (["--slcan-pty", "--fault", "warp:x=1"], "unknown kind 'warp'"),
     (["--slcan-pty", "--q-init", "1,2"], "--q-init '1,2': expected three"),
     (["--slcan-pty", "--scenario", "fig4", "--payload-kg", "1"], "--scenario fig4 sets"),
-    (["--slcan-pty", "--watchdog-ms", "-1"], "watchdog_s = -0.001: expected a finite value > 0"),
-    (["--slcan-pty", "--counts-per-rev", "0"], "counts_per_rev = 0: expected an int in 1..2^23"),
-    (["--slcan-pty", "--payload-kg", "-3"], "payload_kg = -3.0: expected 0..1000 kg"),
-    (["--slcan-pty", "--duration", "-1"], "--duration -1: expected >= 0 s"),
-    (["--slcan-pty", "--period-ms", "0"], "period_s = 0.0: expected 1e-5..1 s"),
-    (["--slcan-pty", "--max-delta-counter", "20"], "max_delta_counter = 20"),
+    (["--slcan-pty", "--watchdog-ms", "-1"], "argument --watchdog-ms: '-1' is out of range: expected 0 < MS"),
+    (["--slcan-pty", "--counts-per-rev", "0"], "argument --counts-per-rev: '0' is out of range: expected an integer, 1 <= N"),
+    (["--slcan-pty", "--payload-kg", "-3"], "argument --payload-kg: '-3' is out of range: expected 0 <= KG <= 1000 (kg)"),
+    (["--slcan-pty", "--duration", "-1"], "argument --duration: '-1' is out of range: expected S >= 0"),
+    (["--slcan-pty", "--period-ms", "0"], "argument --period-ms: '0' is out of range: expected 0.01 <= MS <= 1000 (ms)"),
+    (["--slcan-pty", "--max-delta-counter", "20"], "argument --max-delta-counter: '20' is out of range"),
     (["--slcan-pty", "--config", "/nonexistent.toml"], "nonexistent.toml"),
 ])
 def test_bad_arguments_exit_2_with_one_line(argv: list[str], message: str,
@@ -28,7 +28,7 @@ def test_bad_arguments_exit_2_with_one_line(argv: list[str], message: str,
     assert main(["firmware", *argv]) == 2
     out, err = capsys.readouterr()
     assert err.count("\n") == 1 and err.startswith("rtloop firmware: error: ")
-    assert message in err
+    assert message in err, err
     assert "slcan pty" not in out          # validated before the pty was opened
 
 
@@ -37,9 +37,7 @@ def test_bad_arguments_exit_2_with_one_line(argv: list[str], message: str,
                                    "--initial-error-mm", "5"],
                                   ["--slcan-pty", "--plant", "puma560"]])
 def test_usage_errors_from_argparse(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(SystemExit) as exc:
-        main(["firmware", *argv])
-    assert exc.value.code == 2
+    assert main(["firmware", *argv]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("rtloop firmware: error: ")
     assert "(see rtloop firmware --help)" in err
