@@ -20,6 +20,13 @@ Lifecycle (after ros2_control's hardware components)::
 Subclasses implement the ``_on_*`` hooks, ``_read`` and ``_write``; they never change
 ``state`` themselves.
 
+Two attributes connect a backend to the run around it: ``should_stop`` (a callable the
+session sets to its stop flag; a backend that waits for its device polls it at least every
+``STOP_POLL_S`` and gives the wait up with ``HalStoppedError``, so a signal acts at once in
+every phase) and ``output_zeroed`` (True while the last command the backend applied is the
+safe one: what a run reports when the loop itself could not write zero, the backend being in
+FAULT).
+
 Construction (what ``hal.url.open_backend`` relies on, for every registered class):
 
 - ``parse_url(parsed) -> settings`` (classmethod): the URL's options as the backend's own
@@ -64,6 +71,13 @@ class State(enum.Enum):
 
 _OPEN: weakref.WeakSet[Backend] = weakref.WeakSet()
 
+#: longest slice a wait for the device blocks before it polls ``should_stop`` again, s
+STOP_POLL_S = 0.05
+
+
+def _never() -> bool:
+    return False
+
 
 def open_backends() -> list[Backend]:
     """Backends configured and not yet closed (tests use this to catch leaks)."""
@@ -107,6 +121,8 @@ class Backend(ABC):
         self.description = settings.description
         self.state = State.UNCONFIGURED
         self.fault_reason: str | None = None
+        self.should_stop: Callable[[], bool] = _never
+        self.output_zeroed = True  # nothing applied yet: the output is off
 
     # --- lifecycle -------------------------------------------------------------------
     def configure(self) -> None:

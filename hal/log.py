@@ -80,7 +80,7 @@ def export_csv(arrays: Mapping[str, np.ndarray], path: str | Path) -> None:
         if a.ndim == 1:
             columns.append((name, a))
         else:
-            flat = a.reshape(n, -1)
+            flat = a.reshape(n, int(np.prod(a.shape[1:])))  # -1 is ambiguous for 0 rows
             columns += [(f"{name}[{i}]", flat[:, i]) for i in range(flat.shape[1])]
     with open(path, "w", newline="") as f:
         w = csv.writer(f)

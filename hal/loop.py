@@ -25,9 +25,18 @@ by one period (a fixed-step law cannot stretch its step; ``measured_period_s`` s
 gap). Lateness (wake-up minus deadline) and the duration of each phase are recorded for every
 cycle.
 
+Divergence: an unstable loop (a period too long for the gains) drives the plant out of every
+physical range. A backend that sees it raises ``HalDivergedError``; a controller may raise
+``control.divergence.DivergedError``; a record built in the loop that refuses a nan
+(``NonFiniteError``) means the same. Each ends the run with outcome DIVERGED and a message
+"diverged at t = ... s: <signal> = ... left its range", t from the loop's start; every row
+before it is kept.
+
 On leaving the loop for any reason (completed, stale stop, stop request from a signal,
 exception) the loop writes the zero command if the backend is still ACTIVE and deactivates
-it. It does not close the backend: whoever opened it does. ``run()`` may be called again on
+it. A backend already in FAULT refuses the write; its ``deactivate()`` still makes the output
+safe where it can (``Backend.output_zeroed``), and ``LoopResult.zero_note`` says which of
+the two happened, or why no zero followed the last command. It does not close the backend: whoever opened it does. ``run()`` may be called again on
 the same (INACTIVE) backend: the controller state is re-seeded from the first fresh
 measurement with ``controller.initial_state``, so the adaptation restarts from its
 configured initial value and the first command comes from the measured state.
@@ -39,13 +48,20 @@ import enum
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
+from rtloop.control.divergence import Divergence, DivergedError
 from rtloop.hal.adapter import Adapter
 from rtloop.hal.backend import Backend, State
 from rtloop.hal.clock import Clock
-from rtloop.hal.errors import HalConfigError, HalError, HalTimeoutError
+from rtloop.hal.errors import (
+    HalConfigError,
+    HalDivergedError,
+    HalError,
+    HalTimeoutError,
+    NonFiniteError,
+)
 from rtloop.hal.records import (
     AgvCommand,
     AgvMeasurement,
@@ -62,6 +78,7 @@ class Outcome(enum.Enum):
     COMPLETED = "completed"
     STALE = "stale"          # too many consecutive stale cycles
     FAULT = "fault"          # an exception in the backend or the controller
+    DIVERGED = "diverged"    # the closed loop diverged (a signal left its range)
     SIGINT = "sigint"
     SIGTERM = "sigterm"
 
@@ -102,6 +119,10 @@ class StopFlag:
     outcome: Outcome | None = None
     message: str = ""
 
+    def requested(self) -> bool:
+        """True once a stop was asked for (what a backend's waits poll)."""
+        return self.outcome is not None
+
 
 @dataclass
 class LoopResult:
@@ -113,7 +134,17 @@ class LoopResult:
     stale_cycles: int = 0
     last_command: AnyCommand | None = None
     zero_written: bool = False
+    #: how the output was made safe when not by the loop's own zero write, or why it was not
+    zero_note: str = ""
     error: BaseException | None = field(default=None, repr=False)
+
+    def headline(self) -> str:
+        """One line naming the outcome and why ("fault: CanFaultError: ...", "diverged at
+        t = ..."), without repeating the outcome's name when the message starts with it."""
+        name = self.outcome.value
+        if self.message.startswith(name):
+            return self.message
+        return f"{name}: {self.message}" if self.message else name
 
 
 #: how far a fixed-step controller's period may differ from the loop's when it declares no
@@ -193,6 +224,7 @@ class ControlLoop:
         self.stop = stop or StopFlag()
         self.progress = progress
         self.t0_s = 0.0
+        self._t_s = 0.0  # the cycle's wake-up time from t0 (what a divergence is dated by)
 
     def run(self) -> LoopResult:
         """Activate, loop until done or stopped, write zero and deactivate."""
@@ -203,25 +235,50 @@ class ControlLoop:
         except KeyboardInterrupt:
             result.outcome, result.message = Outcome.SIGINT, "interrupted (KeyboardInterrupt)"
         except Exception as exc:  # noqa: BLE001 - any fault ends the run the same safe way
-            result.outcome, result.error = Outcome.FAULT, exc
-            result.message = f"fault: {type(exc).__name__}: {exc}"
+            result.error = exc
+            diverged = self._divergence(exc)
+            if diverged is not None:
+                result.outcome, result.message = Outcome.DIVERGED, str(diverged)
+            else:
+                result.outcome, result.message = Outcome.FAULT, f"{type(exc).__name__}: {exc}"
         finally:
             self._shutdown(result)
         return result
 
+    def _divergence(self, exc: BaseException) -> Divergence | None:
+        """The divergence ``exc`` reports, dated from the loop's start; None for a fault."""
+        if isinstance(exc, (HalDivergedError, DivergedError)):
+            d = exc.divergence
+            return replace(d, t_s=d.t_s - self.t0_s)
+        if isinstance(exc, NonFiniteError):
+            return Divergence(self._t_s, exc.field, exc.value, math.inf)
+        return None
+
     def _shutdown(self, result: LoopResult) -> None:
         b = self.backend
+        why = ""
         if b.state is State.ACTIVE:
             zero = b.shape.zero_command()
             try:
                 b.write(zero)
                 result.last_command, result.zero_written = zero, True
-            except HalError:
-                pass
+            except HalError as exc:
+                why = f"the zero write failed: {type(exc).__name__}: {exc}"
+        else:
+            why = f"the backend was in {b.state.name}"  # the outcome already says why
         try:
             b.deactivate()
         except HalError:
             pass
+        if result.zero_written or result.last_command is None:
+            return
+        if b.output_zeroed:
+            result.zero_note = (f"{why}: deactivate() zeroed it after the last command "
+                                f"{_fmt_command(result.last_command)}")
+            result.last_command, result.zero_written = b.shape.zero_command(), True
+        else:
+            result.zero_note = (f"not followed by a zero write: {why}, and deactivate() could "
+                                "not make the output safe")
 
     def _record(self, k: int, m: AnyMeasurement | None, deadline_s: float, lateness_s: float,
                 dt: float, measured_s: float, marks: tuple[float, float, float, float],
@@ -282,6 +339,7 @@ class ControlLoop:
             deadline = t0 + k * h
             clock.sleep_until(deadline)
             wake = clock.now()
+            self._t_s = wake - t0
             p0 = perf()
             try:
                 m = b.read()
@@ -329,3 +387,10 @@ class ControlLoop:
                 if last is not None and k > last:
                     r.outcome, r.message = Outcome.COMPLETED, f"completed {r.cycles} cycles"
                     return
+
+
+def _fmt_command(command: AnyCommand) -> str:
+    """A command for a message: its values with 4 significant digits and the unit."""
+    if isinstance(command, AgvCommand):
+        return "(" + ", ".join(f"{v:.4g}" for v in command.wheel_speed_rad_s) + ") rad/s"
+    return "(" + ", ".join(f"{v:.4g}" for v in command.torque_nm) + ") N m"

@@ -6,7 +6,9 @@ reading heads, the forward range) and ``AgvCommand`` (wheel speeds). Every measu
 a monotonic stamp, a freshness flag and a sequence number. A backend's ``shape``
 (``PlantShape`` for the arm, ``AgvShape`` for the AGV) says what its plant has, gives the
 safe (zero) command and checks that a command fits. Validation runs at construction and
-raises ``HalConfigError`` (a ``ValueError``) naming the field, the index and the value.
+raises ``HalConfigError`` (a ``ValueError``) naming the field, the index and the value; a
+nan or infinite value raises its subclass ``NonFiniteError`` (field and value as attributes),
+which a running loop reports as divergence rather than as a configuration error.
 
 The AGV's wheel records are in shaft units (rad, rad/s), as its encoders measure and as the
 navigator computes (after ros2_control's wheel joints): a backend converts once, at its
@@ -22,7 +24,7 @@ from dataclasses import dataclass
 
 from rtloop.agv.heads import HeadSample as HeadSample  # re-exported: its old home
 from rtloop.agv.heads import check_head_sample
-from rtloop.hal.errors import HalConfigError
+from rtloop.hal.errors import HalConfigError, NonFiniteError
 
 N_READING_HEADS = 4
 N_WHEELS = 2
@@ -31,12 +33,14 @@ N_WHEELS = 2
 def _check_finite(name: str, values: tuple[float, ...]) -> None:
     for i, v in enumerate(values):
         if not math.isfinite(v):
-            raise HalConfigError(f"{name}[{i}] = {v!r}: must be a finite number")
+            raise NonFiniteError(f"{name}[{i}] = {v!r}: must be a finite number",
+                                 f"{name}[{i}]", v)
 
 
 def _check_stamp(stamp_s: float) -> None:
     if not math.isfinite(stamp_s):
-        raise HalConfigError(f"stamp_s = {stamp_s!r}: must be a finite time in s")
+        raise NonFiniteError(f"stamp_s = {stamp_s!r}: must be a finite time in s", "stamp_s",
+                             stamp_s)
 
 
 def _check_wheels(name: str, values: tuple[float, ...]) -> None:

@@ -17,7 +17,7 @@ def _fmt(v: Any, unit: str = "") -> str:
 
 def summary_rows(r: SessionResult) -> list[tuple[str, str]]:
     t, s = r.timing, r.summary
-    rows = [("outcome", f"{r.loop.outcome.value}: {r.loop.message}"),
+    rows = [("outcome", r.loop.headline()),
             ("cycles", f"{t['cycles']} (stale {t['stale_cycles']})")]
     if "final_error_mm" in s:
         rows.append(("final error", _fmt(s["final_error_mm"], " mm")))
@@ -43,9 +43,18 @@ def summary_rows(r: SessionResult) -> list[tuple[str, str]]:
     rows.append(("late (> threshold)", f"{t['late_cycles']} (> {t['late_threshold_us']:g} us)"))
     rows.append(("overruns / skipped", f"{t['overruns']} / {t['skipped_deadlines']}"))
     rows.append(("miss rate", f"{t['miss_rate'] * 100:.3f} %"))
-    rows.append(("last command", "zero torque" if r.loop.zero_written else
-                 _fmt(r.loop.last_command)))
+    rows.append(("last command", _last_command(r)))
+    for what in r.notes:
+        rows.append(("note", what))
     return rows
+
+
+def _last_command(r: SessionResult) -> str:
+    """The zero the run ended with (and how, when the loop could not write it), or the
+    last command and why no zero followed it."""
+    loop = r.loop
+    text = "zero torque" if loop.zero_written else _fmt(loop.last_command)
+    return f"{text} ({loop.zero_note})" if loop.zero_note else text
 
 
 def format_summary(r: SessionResult) -> str:

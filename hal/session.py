@@ -1,16 +1,29 @@
 """One run end to end: open the backend, run the loop, shut down safely, keep the log.
 
 Order: check the controller's period against the loop's and parse the URL, checking its
-device (errors raise ``HalConfigError`` before any I/O) -> create the log ->
-install SIGINT/SIGTERM handlers -> ``configure()`` -> real-time set-up (paced only) ->
-``ControlLoop.run()`` -> undo the real-time set-up -> ``close()`` -> final log write ->
-restore the signal handlers. Everything from ``configure()`` on reports through
-``LoopResult.outcome``; the shutdown steps run whatever happened.
+device (errors raise ``HalConfigError`` before any I/O) -> check every output path (the
+log, the CSV, a CAN frame log: its directory exists and takes a file; ``OSError`` before any
+work, so that a run is never lost to a typo) -> check the loop's period against the device's
+time-outs (``check_loop_period`` of a backend that has one) -> create the log -> install
+SIGINT/SIGTERM handlers -> ``configure()`` -> real-time set-up (paced only) ->
+``ControlLoop.run()`` -> undo the real-time set-up -> ``close()`` -> final log write and CSV
+-> restore the signal handlers.
+
+Everything from ``configure()`` on reports through ``LoopResult.outcome``, whatever fails
+and in whichever phase: an exception in configure, activate, a cycle, deactivate or close is
+the run's outcome (FAULT, DIVERGED) or a note of the result (``SessionResult.notes``), never
+an exception out of ``run_session``; the log and the CSV are written in every case (a failure
+to write them is in ``SessionResult.output_errors``). The signal handlers stay installed to
+the end: a signal sets the stop flag, which the loop checks every cycle and a backend's waits
+for the device poll (``Backend.should_stop``), so it acts within one poll slice in every
+phase, configure's waits included.
 """
 
 from __future__ import annotations
 
+import os
 import signal
+import tempfile
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -67,24 +80,82 @@ class RunSpec:
 
 @dataclass
 class SessionResult:
+    """What a run gave: the loop's result, its timing and summary, and what went wrong after.
+
+    notes: what the shutdown reported without changing the outcome (a ``close()`` that
+    failed, a link that did not shut down cleanly). output_errors: result file -> why it could
+    not be written (the run's data is then partly lost: the command exits 1).
+    """
+
     loop: LoopResult
     timing: dict[str, Any]
     summary: dict[str, Any]
     realtime: list[RtItem]
     arrays: dict[str, np.ndarray] = field(repr=False)
+    notes: list[str] = field(default_factory=list)
+    output_errors: dict[Path, str] = field(default_factory=dict)
+
+
+def check_output_path(path: Path, what: str, create_parents: bool = False) -> None:
+    """Refuse an output path that the run could not write at its end, before any work.
+
+    The directory must exist (or, with ``create_parents``, its nearest existing ancestor
+    must be a directory, as the writer creates the rest) and take a new file: probed by
+    creating and removing one, since permission bits say nothing of a read-only file system
+    or of root. An existing file must be writable; a directory is refused. Raises
+    FileNotFoundError / NotADirectoryError / IsADirectoryError / PermissionError, one line
+    naming ``what`` (the option) and the path.
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise IsADirectoryError(f"{what} {str(p)!r}: a directory; expected a file name")
+    parent = p.parent
+    if not parent.is_dir():
+        if not create_parents:
+            raise FileNotFoundError(f"{what} {str(p)!r}: directory {str(parent)!r} does not "
+                                    "exist")
+        while not parent.exists() and parent != parent.parent:
+            parent = parent.parent
+        if not parent.is_dir():
+            raise NotADirectoryError(f"{what} {str(p)!r}: {str(parent)!r} is not a directory")
+    try:
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=".rtloop-probe-")
+        os.close(fd)
+        os.unlink(probe)
+        if p.exists():
+            with open(p, "ab"):
+                pass
+    except OSError as exc:
+        raise PermissionError(f"{what} {str(p)!r}: cannot write in {str(parent)!r}: "
+                              f"{exc.strerror or exc}") from None
+
+
+def check_outputs(spec: RunSpec, backend_settings: object) -> None:
+    """Every output path of a run (``--log``, ``--csv``, a CAN URL's ``log=``), checked."""
+    if spec.log_path is not None:
+        check_output_path(spec.log_path, "--log")
+    if spec.csv_path is not None:
+        check_output_path(spec.csv_path, "--csv")
+    frames = getattr(backend_settings, "log_path", None)  # the CAN backend's candump log
+    if isinstance(frames, Path):
+        check_output_path(frames, "the URL's log=", create_parents=True)
 
 
 @contextmanager
 def stop_on_signals(stop: StopFlag) -> Iterator[bool]:
-    """Turn SIGINT/SIGTERM into a stop request; yields False off the main thread."""
+    """Turn SIGINT/SIGTERM into a stop request; yields False off the main thread.
+
+    The first signal decides the outcome; a later one (during the shutdown) changes nothing.
+    """
     if threading.current_thread() is not threading.main_thread():
         yield False
         return
     outcomes = {signal.SIGINT: Outcome.SIGINT, signal.SIGTERM: Outcome.SIGTERM}
 
     def handler(signum: int, frame: object) -> None:
-        stop.outcome = outcomes[signal.Signals(signum)]
-        stop.message = f"stopped by {signal.Signals(signum).name}"
+        if stop.outcome is None:
+            stop.outcome = outcomes[signal.Signals(signum)]
+            stop.message = f"stopped by {signal.Signals(signum).name}"
 
     old = {s: signal.signal(s, handler) for s in outcomes}
     try:
@@ -99,12 +170,18 @@ def run_session(spec: RunSpec, controller: Any, adapter: Adapter, *,
                 on_start: Callable[[list[RtItem]], None] | None = None) -> SessionResult:
     """Run ``controller`` over ``spec.url``; see the module docstring for the sequence.
 
+    Raises (before any I/O) HalConfigError for a bad URL, period or timing combination, and
+    OSError for an output path that cannot be written; after that, never.
     The robot data of a simulated plant travel in ``spec.plant``, never as a configuration.
     """
     check_period(controller, spec.loop)
     clock: Clock = SteppedClock() if spec.stepped else PacedClock(spec.spin_s)
     backend = open_backend(spec.url, clock, spec.device, plant=spec.plant,
                            command=spec.command)
+    check_outputs(spec, backend.settings)
+    check_loop = getattr(backend, "check_loop_period", None)  # the device's time-outs
+    if callable(check_loop):
+        check_loop(spec.loop.period_s)
     adapter, fields = with_truth(adapter, backend)  # sim:// with an imperfect sensor
     recorder = Recorder(fields)
     meta = dict(spec.meta, url=spec.url, stepped=spec.stepped, loop=asdict(spec.loop),
@@ -116,42 +193,96 @@ def run_session(spec: RunSpec, controller: Any, adapter: Adapter, *,
     writer = (LogWriter(spec.log_path, recorder, meta, adapter.derive, spec.flush_every_s,
                         writer_prio) if spec.log_path is not None else None)
     stop = StopFlag()
+    backend.should_stop = stop.requested
     items: list[RtItem] = []
-    result = LoopResult(Outcome.FAULT, "not started")
-    try:
-        with stop_on_signals(stop):
+    notes: list[str] = []
+    with stop_on_signals(stop):
+        try:
             if writer is not None:
                 writer.start()
-            try:
-                backend.configure()
-            except Exception as exc:  # noqa: BLE001 - reported as the run's outcome
-                result = LoopResult(Outcome.FAULT, f"configure failed: {exc}", error=exc)
-            else:
-                with RealtimeSession(NONE if spec.stepped else spec.realtime) as rt:
-                    items = rt.items
-                    if on_start is not None:
-                        on_start(items)
-                    loop = ControlLoop(backend, controller, adapter, clock, spec.loop,
-                                       recorder, stop, progress)
-                    result = loop.run()
-            finally:
-                backend.close()
-    finally:
-        arrays = recorder.arrays()
-        timing = timing_stats(arrays, result.overruns, result.skipped_deadlines,
-                              spec.loop.late_threshold_s)
+            result = _configure_and_run(spec, backend, controller, adapter, clock, recorder,
+                                        stop, items, progress, on_start)
+        finally:
+            notes += _close(backend)
+        return _finish(spec, backend, adapter, recorder, writer, result, items, notes)
+
+
+def _configure_and_run(spec: RunSpec, backend: Any, controller: Any, adapter: Adapter,
+                       clock: Clock, recorder: Recorder, stop: StopFlag, items: list[RtItem],
+                       progress: Callable[[float], None] | None,
+                       on_start: Callable[[list[RtItem]], None] | None) -> LoopResult:
+    """configure(), then the loop in the real-time session; every failure as the outcome."""
+    try:
+        backend.configure()
+    except Exception as exc:  # noqa: BLE001 - reported as the run's outcome
+        if stop.outcome is not None:  # the wait was given up for the signal
+            return LoopResult(stop.outcome, f"{stop.message} while configure() waited for "
+                              f"the device ({backend.description})")
+        return LoopResult(Outcome.FAULT, f"configure failed: {type(exc).__name__}: {exc}",
+                          error=exc)
+    if stop.outcome is not None:  # a signal during configure(): do not enable the drive
+        return LoopResult(stop.outcome, f"{stop.message} during configure()")
+    try:
+        with RealtimeSession(NONE if spec.stepped else spec.realtime) as rt:
+            items.extend(rt.items)
+            if on_start is not None:
+                on_start(items)
+            loop = ControlLoop(backend, controller, adapter, clock, spec.loop, recorder,
+                               stop, progress)
+            return loop.run()
+    except Exception as exc:  # noqa: BLE001 - the real-time set-up or its undoing failed
+        return LoopResult(Outcome.FAULT, f"{type(exc).__name__}: {exc}", error=exc)
+
+
+def _close(backend: Any) -> list[str]:
+    """Close the backend whatever its state; what went wrong, as notes (never raises)."""
+    notes = []
+    try:
+        backend.close()
+    except Exception as exc:  # noqa: BLE001 - the run's outcome is already decided
+        notes.append(f"close() failed: {type(exc).__name__}: {exc}")
+    close_error = getattr(backend, "close_error", None)  # a CAN link that was already gone
+    if close_error:
+        notes.append(f"the link did not shut down cleanly: {close_error}")
+    return notes
+
+
+def _finish(spec: RunSpec, backend: Any, adapter: Adapter, recorder: Recorder,
+            writer: LogWriter | None, result: LoopResult, items: list[RtItem],
+            notes: list[str]) -> SessionResult:
+    """Timing, summary, the final log write and the CSV, each whatever the others did."""
+    arrays = recorder.arrays()
+    timing = timing_stats(arrays, result.overruns, result.skipped_deadlines,
+                          spec.loop.late_threshold_s)
+    errors: dict[Path, str] = {}
+    try:
+        derived = adapter.derive(arrays)
         summary = adapter.summary(arrays)
-        counters = getattr(backend, "counters", None)  # link counters (CAN backends)
-        if callable(counters):
-            summary["link"] = counters()
-        if writer is not None:
+    except Exception as exc:  # noqa: BLE001 - the summary must not lose the log
+        derived, summary = {}, {}
+        notes.append(f"summary failed: {type(exc).__name__}: {exc}")
+    counters = getattr(backend, "counters", None)  # link counters (CAN backends)
+    if callable(counters):
+        summary["link"] = counters()
+    if writer is not None:
+        try:
             writer.close({
                 "outcome": result.outcome.value, "message": result.message,
                 "timing": timing, "summary": summary,
                 "realtime": [asdict(i) for i in items],
                 "last_command": asdict(result.last_command) if result.last_command else None,
-                "zero_written": result.zero_written, "log_thread": writer.thread_note,
+                "zero_written": result.zero_written, "zero_note": result.zero_note,
+                "notes": notes, "log_thread": writer.thread_note,
             })
-        if spec.csv_path is not None:
-            export_csv(arrays | adapter.derive(arrays), spec.csv_path)
-    return SessionResult(result, timing, summary, items, arrays | adapter.derive(arrays))
+        except Exception as exc:  # noqa: BLE001 - reported, and the CSV is still written
+            assert spec.log_path is not None
+            errors[spec.log_path] = (f"--log {str(spec.log_path)!r} not completed: "
+                                     f"{type(exc).__name__}: {exc}")
+    if spec.csv_path is not None:
+        try:
+            export_csv(arrays | derived, spec.csv_path)
+        except Exception as exc:  # noqa: BLE001 - reported
+            errors[spec.csv_path] = (f"--csv {str(spec.csv_path)!r} not written: "
+                                     f"{type(exc).__name__}: {exc}")
+    return SessionResult(result, timing, summary, items, arrays | derived, notes, errors)
+

@@ -26,7 +26,13 @@ Semantics (as ``control.simulate``): ``read()`` first integrates the plant up to
 clock's ``now()`` with the held torque, then samples; ``write()`` integrates to ``now()``
 with the old torque, then holds the new one (ZOH). With the stepped clock the sample at t_k
 and the torque held over [t_k, t_k + h) are exactly those of the in-process simulation.
-While INACTIVE the brake holds the arm; ``deactivate()`` zeroes the torque and engages it.
+While INACTIVE the brake holds the arm; ``deactivate()`` zeroes the torque and engages it,
+also from FAULT (after a divergence, the arm is braked and its torque zero:
+``output_zeroed`` says so).
+
+Divergence: a plant state that leaves every physical range (``control.divergence``) raises
+``HalDivergedError`` naming the time and the signal, from ``read()`` or ``write()``, before
+any record is built from it (a ``Measurement`` would refuse the nan that follows).
 
 Robot data: the plant is :class:`SimArm` (parameters, true payload, the set point that
 ``initial_error_mm`` is measured from, the RK4 step), carried in ``SimSettings.arm``. The
@@ -42,12 +48,13 @@ from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 from rtloop.control.casestudy import initial_offset_rad
+from rtloop.control.divergence import DivergedError, check_arm_state
 from rtloop.control.tomei3 import ArmParameters, Tomei3
 from rtloop.firmware_sim.encoder import JointSensor
 from rtloop.firmware_sim.plant import ArmPlant
 from rtloop.hal.backend import Backend
 from rtloop.hal.clock import Clock
-from rtloop.hal.errors import HalConfigError, HalConnectionError
+from rtloop.hal.errors import HalConfigError, HalConnectionError, HalDivergedError
 from rtloop.hal.records import AnyCommand, Command, Measurement, PlantShape
 from rtloop.hal.url_options import Options, ParsedUrl
 
@@ -196,15 +203,28 @@ class SimBackend(Backend):
         self._stale_reads = 0
         self._sequence = 0
 
+    def _advance(self, plant: ArmPlant, now: float) -> None:
+        """Integrate to ``now``; a diverged plant is a HalDivergedError, never a nan."""
+        try:
+            plant.advance_to(now)
+        except DivergedError as exc:
+            raise HalDivergedError(f"{self.description}: {exc.divergence}",
+                                   exc.divergence) from exc
+
     def _on_activate(self) -> None:
         assert self.plant is not None
-        self.plant.advance_to(self.clock.now())
+        self._advance(self.plant, self.clock.now())
         self.plant.release_brake()
 
     def _on_deactivate(self) -> None:
-        if self.plant is not None:
-            self.plant.advance_to(self.clock.now())
-            self.plant.engage_brake()
+        plant = self.plant
+        if plant is None:
+            return
+        try:
+            self._advance(plant, self.clock.now())
+        finally:  # a diverged arm too is braked, its torque zero
+            plant.engage_brake()
+            self.output_zeroed = True
 
     def _on_close(self) -> None:
         self.plant = None
@@ -213,7 +233,7 @@ class SimBackend(Backend):
         plant, sensor = self.plant, self._sensor
         assert plant is not None and sensor is not None
         now = self.clock.now()
-        plant.advance_to(now)
+        self._advance(plant, now)
         since = now - self._t_configure
         s = self.settings
         if s.fail_at_s is not None and since >= s.fail_at_s:
@@ -224,6 +244,9 @@ class SimBackend(Backend):
                 self._stale_reads += 1
                 return self._last.stale_copy()
         q, qd = sensor.measure(plant.q, plant.qd)
+        diverged = check_arm_state(now, q, qd)
+        if diverged is not None:  # before Measurement refuses a nan as a bad value
+            raise HalDivergedError(f"{self.description}: {diverged}", diverged)
         self._sequence += 1
         self._last = Measurement(now, q, qd, fresh=True, sequence=self._sequence)
         return self._last
@@ -231,8 +254,9 @@ class SimBackend(Backend):
     def _write(self, command: AnyCommand) -> None:
         plant = self.plant
         assert plant is not None and isinstance(command, Command)  # write() checked the shape
-        plant.advance_to(self.clock.now())
+        self._advance(plant, self.clock.now())
         plant.hold(command.torque_nm)
+        self.output_zeroed = command.is_zero
         self.writes += 1
         self.last_command = command
 

@@ -6,8 +6,13 @@ real time with the real-time options (SCHED_FIFO, affinity, mlockall, GC freeze,
 tail), each reported at start. The time series goes to --log (MCAP, append-only, or NumPy
 for a .npz name; see docs/architecture.md) and a summary table ends the run.
 
-exit codes: 0 completed, 1 fault or stale-measurement stop, 2 usage/URL/config error,
-130 SIGINT, 143 SIGTERM.
+exit codes: 0 completed; 1 fault (the drive, the bus lost, a result file not written),
+stale-measurement stop, or divergence (the closed loop left every physical range: "diverged
+at t = ... s: <signal> ... left its range"); 2 usage/URL/config error, or an output path
+that cannot be written (checked before the run); 130 SIGINT; 143 SIGTERM (a signal acts
+within 100 ms in every phase, the wait for the drive included). Every outcome but 2 prints
+the summary, and every outcome but "completed" one line on stderr naming it; the log and
+the CSV are written whatever happened.
 
 examples:
   rtloop run --hal "sim://tomei3?payload_kg=0&initial_error_mm=412" --controller apd \\
@@ -38,7 +43,7 @@ from rtloop.tools.progress import Progress
 
 HELP = "run a controller against a HAL backend (sim://, socketcan://, ...) in the loop"
 
-EXIT_CODES = {Outcome.COMPLETED: 0, Outcome.STALE: 1, Outcome.FAULT: 1,
+EXIT_CODES = {Outcome.COMPLETED: 0, Outcome.STALE: 1, Outcome.FAULT: 1, Outcome.DIVERGED: 1,
               Outcome.SIGINT: 130, Outcome.SIGTERM: 143}
 
 
@@ -127,15 +132,17 @@ def run(args: argparse.Namespace) -> int:
     if bar is not None:
         bar.done(result.loop.outcome.value)
     print(format_summary(result))
-    if args.log is not None:
-        print(f"written {args.log}")
-    if result.loop.error is not None:
-        if args.verbose:
-            traceback.print_exception(result.loop.error)
-        print(f"rtloop run: {result.loop.message}", file=sys.stderr)
-    elif result.loop.outcome is Outcome.STALE:
-        print(f"rtloop run: {result.loop.message}", file=sys.stderr)
-    return EXIT_CODES[result.loop.outcome]
+    for path in (args.log, args.csv):
+        if path is not None and path not in result.output_errors:
+            print(f"written {path}")
+    if result.loop.error is not None and args.verbose:
+        traceback.print_exception(result.loop.error)
+    if result.loop.outcome is not Outcome.COMPLETED:
+        print(f"rtloop run: {result.loop.headline()}", file=sys.stderr)
+    for error in result.output_errors.values():
+        print(f"rtloop run: {error}", file=sys.stderr)
+    code = EXIT_CODES[result.loop.outcome]
+    return max(code, 1) if result.output_errors and code == 0 else code
 
 
 if __name__ == "__main__":
