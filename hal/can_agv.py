@@ -110,7 +110,8 @@ AGV_PROFILE = CanProfile(
     heartbeat_name="AGV_HEARTBEAT", state_names=STATE_NAMES,
     frames=lambda settings: AGV_FRAMES, command_id=WHEEL_CMD_ID,
     encode_command=encode_agv_command, measurements=agv_measurements,
-    sample_fault=_no_sample_fault, drive_limited=_never_limited)
+    sample_fault=_no_sample_fault, drive_limited=_never_limited,
+    paced_watchdog_s=0.05)  # rtloop firmware --plant agv: five periods of 10 ms
 
 
 class CanAgvBackend(CanBackend):

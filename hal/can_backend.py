@@ -16,7 +16,9 @@ Lifecycle (``hal.backend``):
 
 - ``configure()`` opens the bus (and the candump log), sends a host heartbeat, optionally
   waits ``heartbeat_ms`` for the drive's heartbeat, and polls until the first complete joint
-  state arrives (CanLinkError NO_HEARTBEAT / RX_FAILED if the drive does not answer).
+  state arrives (CanLinkError NO_HEARTBEAT / RX_FAILED if the drive does not answer). Both
+  waits poll ``should_stop`` every ``STOP_POLL_S`` and give up with ``HalStoppedError`` on a
+  stop request, so a signal acts at once, not after the time-out.
 - ``activate()`` sends CONTROL ARM then ENABLE to ARM_DRIVE (10 ms apart, the frame's minimum
   gap). If the drive reports a latched fault (ARM_FAULT, Active = 1), activation is refused
   (DEVICE_FAULT): a latched fault is cleared deliberately (CONTROL CLEAR_FAULT), not by a run.
@@ -30,7 +32,9 @@ One cycle (the loop calls ``read()`` then ``write()``):
   with the next alive counter and sends it at once (never waits for room: a full transmit
   queue is the fault TX_BUFFER_FULL).
 - ``read()`` collects frames until each joint has one, or until the per-cycle deadline
-  (``cycle_deadline_ms`` after the call), never waiting on one reply; then drains what is
+  (``cycle_deadline_ms`` after the call; by default a fifth of the drive's watchdog, so a
+  lost state frame gives a stale cycle and the held command, never a drive trip: see
+  ``hal.can_settings``), never waiting on one reply; a stop request ends the wait; then drains what is
   queued, so the newest frame per joint wins. Each JOINTn_STATE goes through its own
   ``E2EReceiver``: fresh statuses (INITIAL, OK, OK_SOME_LOST) give that joint's sample;
   CRC/length errors, repeated and out-of-sequence counters are rejected and counted. The
@@ -52,7 +56,13 @@ name), a heartbeat in FAULT or ESTOP while active (DEVICE_STATE). Before raising
 commands zero torque and DISABLE (best effort) and flushes the log.
 
 Counters: ``counters()`` returns frames sent/received, fresh/crc/repeated/wrong-sequence/
-missing/lost joint states, stale reads, polls, saturated commands, unknown frames.
+missing/lost joint states, stale reads, polls, saturated commands, unknown frames. A state
+frame that did not come by a read's deadline is ``missing``, also when the read ends in a
+fault.
+
+Shutdown: ``close()`` never raises (``hal.can_link``); a link that could not be shut down
+cleanly (the adapter or the firmware gone) leaves its error in ``close_error`` for the run's
+summary. ``output_zeroed`` is True while the last command sent is the zero one.
 """
 
 from __future__ import annotations
@@ -62,14 +72,14 @@ from collections.abc import Callable
 from dataclasses import asdict
 from typing import Any, ClassVar
 
-from rtloop.hal.backend import Backend, State
+from rtloop.hal.backend import STOP_POLL_S, Backend, State
 from rtloop.hal.can_faults import CanFaultError, FaultKind, can_error
 from rtloop.hal.can_link import CanLink
 from rtloop.hal.can_profile import ARM_PROFILE, CanProfile
 from rtloop.hal.can_receive import CanCounters, CycleReceiver
-from rtloop.hal.can_settings import GRAMMAR, CanSettings, parse_can_url
+from rtloop.hal.can_settings import GRAMMAR, MAX_WAIT_SHARE, CanSettings, parse_can_url
 from rtloop.hal.clock import Clock
-from rtloop.hal.errors import HalError
+from rtloop.hal.errors import HalConfigError, HalError, HalStoppedError
 from rtloop.hal.records import AnyCommand, AnyMeasurement
 from rtloop.hal.url_options import ParsedUrl
 from rtloop.hal.wire import (
@@ -111,9 +121,34 @@ class CanBackend(Backend):
 
     def __init__(self, settings: CanSettings, clock: Clock) -> None:
         super().__init__(settings, clock)
-        self._deadline_s = settings.deadline_s(clock.paced)
+        paced_watchdog = self.PROFILE.paced_watchdog_s
+        settings.check_deadline(clock.paced, paced_watchdog)
+        self.drive_watchdog_s = settings.watchdog_s(clock.paced, paced_watchdog)
+        self._deadline_s = settings.deadline_s(clock.paced, paced_watchdog)
         self._link: CanLink | None = None
+        self.close_error: str | None = None
         self._reset_session()
+
+    def check_loop_period(self, period_s: float) -> None:
+        """Refuse a paced loop period that, with the read deadline, does not fit the drive's
+        watchdog (commands go once per period: a longer gap trips the drive every time).
+
+        A stepped loop's period is simulated time and its commands go as fast as the drive
+        answers: only the deadline counts there (checked at construction).
+        """
+        if not self.clock.paced:
+            return
+        limit = MAX_WAIT_SHARE * self.drive_watchdog_s
+        gap = period_s + self._deadline_s
+        if gap <= limit:
+            return
+        raise HalConfigError(
+            f"{self.description}: the loop's period of {period_s * 1e3:g} ms with the read "
+            f"deadline of {self._deadline_s * 1e3:g} ms does not fit the drive's watchdog of "
+            f"{self.drive_watchdog_s * 1e3:g} ms (commands at most {limit * 1e3:g} ms apart, "
+            f"{MAX_WAIT_SHARE:g} of it): give a --period <= "
+            f"{(limit - self._deadline_s) * 1e3:g} ms, or run the drive with a longer "
+            f"--watchdog-ms and give the host drive_watchdog_ms=MS")
 
     def _reset_session(self) -> None:
         self.stats = CanCounters()
@@ -192,6 +227,7 @@ class CanBackend(Backend):
         finally:
             self._link = None
             link.close()
+            self.close_error = link.close_error
 
     # --- I/O -----------------------------------------------------------------------------
     def _write(self, command: AnyCommand) -> None:
@@ -219,14 +255,18 @@ class CanBackend(Backend):
             raise
 
     def _collect(self, wait_s: float) -> AnyMeasurement:
-        samples, stamp, n_seen = self._receive(wait_s)
-        self.stats.missing += len(samples) - n_seen
+        samples, stamp, _ = self._receive(wait_s, count_missing=True)
         return self._measurement(samples, stamp)
 
-    def _receive(self, wait_s: float) -> tuple[list[Any], float, int]:
+    def _receive(self, wait_s: float, count_missing: bool = False
+                 ) -> tuple[list[Any], float, int]:
         assert self._link is not None
         return self._rx.receive(self._link, wait_s, self.clock.now,
-                                self.state is State.ACTIVE)
+                                self.state is State.ACTIVE, self.should_stop, count_missing)
+
+    def _stopped(self, waiting_for: str) -> HalStoppedError:
+        return HalStoppedError(f"{self.description}: stop requested while waiting for "
+                               f"{waiting_for}")
 
     def _measurement(self, samples: list[Any], stamp: float) -> AnyMeasurement:
         if None in samples:
@@ -249,6 +289,8 @@ class CanBackend(Backend):
     def _wait_for_heartbeat(self, limit_s: float) -> None:
         end = time.monotonic() + limit_s
         while self.stats.heartbeats == 0:
+            if self.should_stop():
+                raise self._stopped(f"the {self.PROFILE.heartbeat_name}")
             left = end - time.monotonic()
             if left <= 0.0:
                 p = self.PROFILE
@@ -258,7 +300,7 @@ class CanBackend(Backend):
                                 f"{self._rx.frames.noun} on the bus?")
             link = self._link
             assert link is not None
-            msg = link.recv(min(left, 0.05))
+            msg = link.recv(min(left, STOP_POLL_S))
             if msg is not None:
                 self.stats.frames_received += 1
                 fault = self._rx.system_frame(link, msg, active=False)
@@ -278,6 +320,8 @@ class CanBackend(Backend):
                 self._sent_since_read = False
                 return
             except _NoSample:
+                if self.should_stop():
+                    raise self._stopped(f"the first state of {self._rx.frames.noun}") from None
                 if time.monotonic() >= end:
                     noun = self._rx.frames.noun
                     raise can_error(
@@ -297,6 +341,7 @@ class CanBackend(Backend):
             self.stats.torque_saturated += 1
             self.torque_limited = True
         link.send(p.command_id, payload)
+        self.output_zeroed = command.is_zero
         self._tx_command = next_counter(self._tx_command)
         self.stats.frames_sent += 1
         self._held = command

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from rtloop.hal.can_receive import N_JOINTS, DeviceFrames, arm_frames
+from rtloop.hal.can_settings import PACED_WATCHDOG_S
 from rtloop.hal.records import (
     AnyCommand,
     AnyMeasurement,
@@ -55,6 +56,9 @@ class CanProfile:
         e.g. the AGV's tick unwrapping).
     sample_fault: the fault a complete cycle's samples report while active (a message), or
         None. drive_limited: True if the device says it limited its output this cycle.
+    paced_watchdog_s: the device firmware's default command watchdog when it runs paced
+        (``rtloop firmware``: the arm 5 ms, the AGV five 10 ms periods), what the host
+        plans its time-outs for without ``drive_watchdog_ms`` (``hal.can_settings``).
     """
 
     device: str
@@ -68,6 +72,7 @@ class CanProfile:
     measurements: Callable[[Any], MeasurementBuilder]
     sample_fault: Callable[[list[Any]], str | None]
     drive_limited: Callable[[list[Any]], bool]
+    paced_watchdog_s: float = PACED_WATCHDOG_S
 
 
 def encode_arm_command(settings: Any, command: AnyCommand, counter: int) -> tuple[bytes, bool]:

@@ -4,7 +4,10 @@ A :class:`CycleReceiver` owns one ``E2EReceiver`` per cyclic state stream of its
 arm's JOINTn_STATE, see :func:`arm_frames`; the AGV's in ``hal.can_agv_receive``) and one
 each for its fault and heartbeat frames. :meth:`CycleReceiver.receive` takes frames from the
 link until every stream has one or the wait is over, then drains what is queued, so the newest
-frame per stream wins; it never waits on a single reply. Frames are stamped with the caller's
+frame per stream wins; it never waits on a single reply. A wait blocks at most
+``STOP_POLL_S`` at a time and ends early when ``should_stop()`` says so (a signal). A state
+frame that did not come by the end of a counted wait is ``missing``, also when the wait ends
+in a fault (a fault or heartbeat frame that must stop the run ends the wait at once). Frames are stamped with the caller's
 clock when this loop gets them. Fault and heartbeat frames update :attr:`device_fault` /
 :attr:`device_state`; one that must stop an active run is raised after the cycle's frames
 are taken. No python-can here: frames arrive as python-can messages from ``hal.can_link``,
@@ -18,6 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from rtloop.hal.backend import STOP_POLL_S
 from rtloop.hal.can_faults import FaultKind, can_error
 from rtloop.hal.errors import HalError
 from rtloop.hal.wire import (
@@ -119,9 +123,14 @@ class CycleReceiver:
         out["state_crc_error"] = out.pop("state_error")
         return out
 
-    def receive(self, link: Any, wait_s: float, now: Callable[[], float],
-                active: bool) -> tuple[list[Any], float, int]:
-        """(fresh sample per stream or None, stamp of the newest, streams heard from)."""
+    def receive(self, link: Any, wait_s: float, now: Callable[[], float], active: bool,
+                should_stop: Callable[[], bool] | None = None,
+                count_missing: bool = False) -> tuple[list[Any], float, int]:
+        """(fresh sample per stream or None, stamp of the newest, streams heard from).
+
+        ``count_missing``: the streams not heard from by the end are added to ``missing``
+        (however the wait ends: deadline, stop request or fault).
+        """
         link.check_bus_state()
         monotonic = time.monotonic
         deadline = monotonic() + wait_s
@@ -133,28 +142,36 @@ class CycleReceiver:
         stamp = 0.0
         fault: HalError | None = None
         timeout = 0.0
-        while True:
-            msg = link.recv(timeout)
-            if msg is None:
-                if n_seen == n_streams:
-                    break
-                timeout = deadline - monotonic()
-                if timeout <= 0.0:
-                    break
-                continue
-            t = now()
-            self.stats.frames_received += 1
-            k = slot_of_id.get(msg.arbitration_id)
-            if k is not None and not msg.is_error_frame and not msg.is_remote_frame:
-                if not seen[k]:
-                    seen[k] = True
-                    n_seen += 1
-                if self.streams[k].check(msg.data) in FRESH:
-                    samples[k] = decode(k, bytes(msg.data))
-                    stamp = t
-            else:
-                fault = fault or self.system_frame(link, msg, active)
-            timeout = 0.0 if n_seen == n_streams else max(0.0, deadline - monotonic())
+        try:
+            while True:
+                msg = link.recv(timeout)
+                if msg is None:
+                    if n_seen == n_streams:
+                        break
+                    timeout = deadline - monotonic()
+                    if timeout <= 0.0 or (should_stop is not None and should_stop()):
+                        break
+                    timeout = min(timeout, STOP_POLL_S)
+                    continue
+                t = now()
+                self.stats.frames_received += 1
+                k = slot_of_id.get(msg.arbitration_id)
+                if k is not None and not msg.is_error_frame and not msg.is_remote_frame:
+                    if not seen[k]:
+                        seen[k] = True
+                        n_seen += 1
+                    if self.streams[k].check(msg.data) in FRESH:
+                        samples[k] = decode(k, bytes(msg.data))
+                        stamp = t
+                else:
+                    fault = self.system_frame(link, msg, active)
+                    if fault is not None:
+                        break  # the device stops the run: its states will not come
+                timeout = 0.0 if n_seen == n_streams else min(max(0.0, deadline - monotonic()),
+                                                              STOP_POLL_S)
+        finally:
+            if count_missing:
+                self.stats.missing += n_streams - n_seen
         if fault is not None:
             raise fault
         return samples, stamp, n_seen

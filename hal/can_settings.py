@@ -11,7 +11,12 @@ Grammar::
     OPTIONS (each at most once; & between them):
       cycle_deadline_ms   how long read() waits for the three joint states after it starts,
                           ms, 0.01..5000 (default 0.3 with a paced clock, 500 with a stepped
-                          one: lockstep devices answer each command in wall-clock time)
+                          one: lockstep devices answer each command in wall-clock time; cut to
+                          a fifth of the drive's watchdog, and at most half of it, see below)
+      drive_watchdog_ms   the drive's command watchdog, ms, 0.1..600000: the host plans its
+                          time-outs inside it (default: rtloop firmware's, 5 paced (the AGV:
+                          50), 250 with a stepped clock, whose device runs in lockstep); give
+                          it when the drive runs with another --watchdog-ms
       counts_per_rev      encoder counts per revolution of the drive, 1..8388608 (default
                           1048576 = 2^20, the wire protocol's)
       max_delta_counter   largest alive-counter step accepted as fresh (frames lost in
@@ -31,6 +36,17 @@ Example: ``slcan:///dev/pts/4?bitrate=1000000&log=out/run.log``.
 
 Parsing does no I/O (not even ``import can``); errors name the option, its value, what is
 expected, and restate this grammar.
+
+Time-outs that fit the drive's: no frame carries the drive's watchdog (the DBC has no such
+signal), so the host takes it from ``drive_watchdog_ms`` or assumes the firmware's default
+(``LOCKSTEP_WATCHDOG_S``, ``PACED_WATCHDOG_S``; a test checks they are ``rtloop firmware``'s).
+A read that waits its whole deadline for a lost state frame sends the next command one
+deadline after the last, so the default deadline is cut to ``DEADLINE_SHARE`` of the watchdog
+(stepped: 50 ms of 250), an explicit ``cycle_deadline_ms`` beyond ``MAX_WAIT_SHARE`` of it is
+refused (``CanBackend`` at construction, where the clock is known), and so is a paced loop
+period that, with the deadline, takes more than that share
+(``CanBackend.check_loop_period``). A lost state frame
+is then a stale cycle (counted as ``missing``) followed by the held command, never a trip.
 """
 
 from __future__ import annotations
@@ -38,11 +54,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from rtloop.hal.errors import HalConfigError
 from rtloop.hal.url_options import Options, ParsedUrl
 from rtloop.hal.wire import ENCODER_COUNTS_PER_REV
 
 GRAMMAR = ("socketcan://CHANNEL | virtual://NAME | slcan://PORT, then ?OPTION=VALUE&...: "
-           "cycle_deadline_ms=MS (0.01..5000), counts_per_rev=N (1..8388608), "
+           "cycle_deadline_ms=MS (0.01..5000), drive_watchdog_ms=MS (0.1..600000), "
+           "counts_per_rev=N (1..8388608), "
            "max_delta_counter=N (1..14), heartbeat_ms=MS (0 = no wait), log=PATH.log, "
            "receive_own=0|1; slcan only: bitrate=BPS, tty_baudrate=BAUD, open_delay_s=S "
            "(e.g. slcan:///dev/ttyACM0?bitrate=1000000&log=out/run.log)")
@@ -51,6 +69,18 @@ SLCAN_BITRATES = (10000, 20000, 50000, 83300, 100000, 125000, 250000, 500000, 75
 DEFAULT_BITRATE = 1_000_000
 PACED_DEADLINE_S = 0.3e-3
 STEPPED_DEADLINE_S = 0.5
+#: the firmware's default command watchdogs (firmware_sim.app, rtloop firmware --watchdog-ms):
+#: a stepped host drives a lockstep drive, whose watchdog runs on wall time and allows for a
+#: slow host; a paced arm drive watches 5 periods of 1 ms (a profile may say otherwise)
+LOCKSTEP_WATCHDOG_S = 0.25
+PACED_WATCHDOG_S = 0.005
+#: the share of the drive's watchdog that a read waits for the states by default: the rest is
+#: the margin for the controller step, the write and the host's scheduling (on a loaded
+#: 2-core machine a stepped host was measured up to 90 ms late between two commands)
+DEADLINE_SHARE = 0.2
+#: the largest share that an explicit ``cycle_deadline_ms`` (or, paced, the loop's period with
+#: the deadline) may take; beyond it a lost frame leaves no margin and is refused
+MAX_WAIT_SHARE = 0.5
 
 
 @dataclass(frozen=True)
@@ -63,6 +93,7 @@ class CanSettings:
     counts_per_rev: int = ENCODER_COUNTS_PER_REV
     max_delta_counter: int = 3
     heartbeat_s: float = 0.0
+    drive_watchdog_s: float | None = None
     log_path: Path | None = None
     receive_own: bool = False
     bitrate: int = DEFAULT_BITRATE
@@ -73,11 +104,44 @@ class CanSettings:
     def description(self) -> str:
         return f"{self.scheme}://{self.channel}"
 
-    def deadline_s(self, paced: bool) -> float:
-        """The per-cycle receive deadline for a paced or a stepped clock."""
+    def watchdog_s(self, paced: bool, paced_default_s: float = PACED_WATCHDOG_S) -> float:
+        """The drive's watchdog the host plans for: ``drive_watchdog_ms``, else the
+        firmware's default for a paced drive (``paced_default_s``, the profile's) or a
+        lockstep one (a stepped clock)."""
+        if self.drive_watchdog_s is not None:
+            return self.drive_watchdog_s
+        return paced_default_s if paced else LOCKSTEP_WATCHDOG_S
+
+    def deadline_s(self, paced: bool, paced_default_s: float = PACED_WATCHDOG_S) -> float:
+        """The per-cycle receive deadline for a paced or a stepped clock: the option, or
+        the clock's default cut to ``DEADLINE_SHARE`` of the drive's watchdog."""
         if self.cycle_deadline_s is not None:
             return self.cycle_deadline_s
-        return PACED_DEADLINE_S if paced else STEPPED_DEADLINE_S
+        by_clock = PACED_DEADLINE_S if paced else STEPPED_DEADLINE_S
+        return min(by_clock, DEADLINE_SHARE * self.watchdog_s(paced, paced_default_s))
+
+    def check_deadline(self, paced: bool, paced_default_s: float = PACED_WATCHDOG_S) -> None:
+        """Refuse a ``cycle_deadline_ms`` that a lost frame would turn into a drive trip."""
+        watchdog = self.watchdog_s(paced, paced_default_s)
+        limit = MAX_WAIT_SHARE * watchdog
+        deadline = self.cycle_deadline_s
+        if deadline is None or deadline <= limit:
+            return
+        raise HalConfigError(
+            f"{self.description}: cycle_deadline_ms={deadline * 1e3:g} does not fit the "
+            f"drive's watchdog of {watchdog * 1e3:g} ms ({_watchdog_source(self, paced)}): a "
+            f"read that waits its whole deadline for a lost state frame sends the next command "
+            f"{deadline * 1e3:g} ms after the last, and the drive trips; give "
+            f"cycle_deadline_ms <= {limit * 1e3:g} ({MAX_WAIT_SHARE:g} of the watchdog), "
+            f"or drive_watchdog_ms >= {deadline / MAX_WAIT_SHARE * 1e3:g} if the drive "
+            f"runs with that long a --watchdog-ms")
+
+
+def _watchdog_source(s: CanSettings, paced: bool) -> str:
+    if s.drive_watchdog_s is not None:
+        return "drive_watchdog_ms"
+    return ("rtloop firmware's paced default; drive_watchdog_ms=MS if yours differs" if paced
+            else "rtloop firmware --lockstep's default; drive_watchdog_ms=MS if yours differs")
 
 
 def parse_can_url(parsed: ParsedUrl) -> CanSettings:
@@ -92,6 +156,7 @@ def parse_can_url(parsed: ParsedUrl) -> CanSettings:
         raise o.error(f"no channel: {parsed.scheme}:// needs {what}")
     deadline_ms = o.number("cycle_deadline_ms", None, 0.01, 5000.0, "ms")
     heartbeat_ms = o.number("heartbeat_ms", 0.0, 0.0, 60_000.0, "ms, 0 = do not wait") or 0.0
+    watchdog_ms = o.number("drive_watchdog_ms", None, 0.1, 600_000.0, "ms")
     log = o.text("log")
     log_path = None
     if log is not None:
@@ -117,6 +182,7 @@ def parse_can_url(parsed: ParsedUrl) -> CanSettings:
         max_delta_counter=o.integer("max_delta_counter", 3, 1, 14,
                                     "alive-counter step accepted as fresh"),
         heartbeat_s=heartbeat_ms * 1e-3,
+        drive_watchdog_s=None if watchdog_ms is None else watchdog_ms * 1e-3,
         log_path=log_path,
         receive_own=bool(o.integer("receive_own", 0, 0, 1, "0 or 1")),
         bitrate=bitrate,

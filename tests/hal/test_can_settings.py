@@ -22,7 +22,8 @@ def test_defaults_per_scheme() -> None:
     assert cls is CanBackend
     assert s == CanSettings("socketcan", "vcan0")
     assert s.deadline_s(paced=True) == pytest.approx(0.3e-3)
-    assert s.deadline_s(paced=False) == pytest.approx(0.5)
+    # stepped: 500 ms by the clock, cut to a fifth of the lockstep drive's 250 ms watchdog
+    assert s.deadline_s(paced=False) == pytest.approx(0.05)
     assert parse_url("virtual://bench")[1].channel == "bench"
     _, slcan = parse_url("slcan:///dev/ttyACM0")
     assert (slcan.channel, slcan.bitrate, slcan.open_delay_s) == ("/dev/ttyACM0", 1_000_000, 0.0)
