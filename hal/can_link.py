@@ -263,6 +263,8 @@ class SlcanLine:
         self.fd: int = port.fileno()  # pyserial opens it O_NONBLOCK
         self._buf = b""
         self._lines: list[bytes] = []
+        self._poll = select.poll()
+        self._poll.register(self.fd, select.POLLIN)
 
     def write(self, frame_id: int, data: bytes) -> None:
         line = b"t%03X%d%s\r" % (frame_id, len(data), data.hex().upper().encode())
@@ -278,6 +280,7 @@ class SlcanLine:
                               f"not reading) for {SERIAL_SEND_TIMEOUT_S * 1e3:g} ms")
 
     def read(self, timeout_s: float) -> can.Message | None:
+        woken = False
         while True:
             while self._lines:
                 msg = _slcan_message(self._lines.pop())
@@ -292,9 +295,18 @@ class SlcanLine:
                 self._buf = lines.pop()
                 self._lines = lines[::-1]
                 continue
+            if woken and self._hung_up():  # readable, yet nothing to read: a hang-up
+                raise OSError(errno.EIO, "the serial port hung up (the adapter, or the "
+                              "firmware playing it, is gone)")
             if timeout_s <= 0.0 or not select.select((self.fd,), (), (), timeout_s)[0]:
                 return None
-            timeout_s = 0.0
+            timeout_s, woken = 0.0, True
+
+    def _hung_up(self) -> bool:
+        """True if the other end of the line is gone (POLLHUP: a pty's master closed, a USB
+        adapter unplugged); a tty in pyserial's non-blocking mode reads b"" then, as when
+        there is simply nothing to read."""
+        return any(ev & (select.POLLHUP | select.POLLERR) for _, ev in self._poll.poll(0))
 
 
 def _slcan_message(line: bytes) -> can.Message | None:

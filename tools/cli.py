@@ -56,7 +56,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    try:  # Ctrl-C while the subcommands are imported is one line too, not a traceback
+        parser = build_parser()
+    except KeyboardInterrupt:
+        print("rtloop: interrupted", file=sys.stderr)
+        return 130
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # a usage error (one line already printed) is exit code 2
