@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
+import threading
 import traceback
 from collections.abc import Sequence
 
@@ -55,12 +57,40 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    try:  # Ctrl-C while the subcommands are imported is one line too, not a traceback
+#: exit code and message of a signal received while the subcommands are imported
+_START_UP_SIGNALS = {signal.SIGINT: (130, "interrupted"), signal.SIGTERM: (143, "terminated")}
+
+
+def _build_deferring_signals() -> tuple[argparse.ArgumentParser | None, int | None]:
+    """The parser, and the first SIGINT/SIGTERM received while building it (or None).
+
+    Importing the subcommands takes a few hundred ms; a KeyboardInterrupt raised inside an
+    import can surface as anything (numpy turns it into an ImportError of many lines), so
+    the signals are only noted meanwhile and acted on once the imports are done.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return build_parser(), None
+    pending: list[int] = []
+
+    def note(signum: int, frame: object) -> None:
+        pending.append(signum)
+
+    old = {s: signal.signal(s, note) for s in _START_UP_SIGNALS}
+    try:
         parser = build_parser()
-    except KeyboardInterrupt:
-        print("rtloop: interrupted", file=sys.stderr)
-        return 130
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
+    return (None, pending[0]) if pending else (parser, None)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser, signum = _build_deferring_signals()
+    if parser is None:  # a signal during start-up: one line, its exit code
+        assert signum is not None
+        code, what = _START_UP_SIGNALS[signal.Signals(signum)]
+        print(f"rtloop: {what}", file=sys.stderr)
+        return code
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # a usage error (one line already printed) is exit code 2
