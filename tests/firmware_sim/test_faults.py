@@ -93,7 +93,7 @@ def test_repeat_counter_is_repeated_at_the_receiver() -> None:
     rx = E2EReceiver.for_frame(J1, 3)
     statuses = [rx.check(d) for _, d in run("repeat-counter:every=5", stream(40))]
     assert statuses.count(E2EStatus.REPEATED) == 8 and E2EStatus.ERROR not in statuses
-    cmd = [(0x100, encode_torque_command([1.0, 2.0, 3.0], k % 16)) for k in range(10)]
+    cmd = [(0x110, encode_torque_command([1.0, 2.0, 3.0], k % 16)) for k in range(10)]
     rx = E2EReceiver.for_frame("TORQUE_CMD", 3)
     statuses = [rx.check(d) for _, d in run("repeat-counter:every=1,dir=rx", cmd, direction="rx")]
     assert statuses == [E2EStatus.INITIAL] + [E2EStatus.REPEATED] * 9   # a stuck sender

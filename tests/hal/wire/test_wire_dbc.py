@@ -20,25 +20,25 @@ DOCUMENTED = {
     "CONTROL": (0x010, "HOST", 3, None, E2E + ("Target", "Request")),
     "ARM_FAULT": (0x020, "ARM_DRIVE", 3, None, FAULT),
     "AGV_FAULT": (0x021, "AGV_DRIVE", 3, None, FAULT),
-    "TORQUE_CMD": (0x100, "HOST", 8, 1, E2E + ("Torque1", "Torque2", "Torque3")),
+    "TORQUE_CMD": (0x110, "HOST", 8, 1, E2E + ("Torque1", "Torque2", "Torque3")),
     "JOINT1_STATE": (0x111, "ARM_DRIVE", 7, 1, JOINT),
     "JOINT2_STATE": (0x112, "ARM_DRIVE", 7, 1, JOINT),
     "JOINT3_STATE": (0x113, "ARM_DRIVE", 7, 1, JOINT),
-    "WHEEL_CMD": (0x200, "HOST", 6, 1, E2E + ("LeftSpeed", "RightSpeed")),
-    "READING_HEADS": (0x210, "AGV_DRIVE", 8, 1,
+    "WHEEL_CMD": (0x120, "HOST", 6, 1, E2E + ("LeftSpeed", "RightSpeed")),
+    "READING_HEADS": (0x121, "AGV_DRIVE", 8, 1,
                       E2E + HEADS + tuple(f"Head{h}SyncEdges" for h in range(1, 5))),
-    "WHEEL_ODOMETRY": (0x211, "AGV_DRIVE", 6, 1, E2E + ("LeftTicks", "RightTicks")),
-    "RANGE_SENSOR": (0x212, "AGV_DRIVE", 4, 1, E2E + ("Valid", "Distance")),
-    "HOST_HEARTBEAT": (0x700, "HOST", 3, 100, E2E + ("State",)),
-    "ARM_HEARTBEAT": (0x701, "ARM_DRIVE", 3, 100, E2E + ("State",)),
-    "AGV_HEARTBEAT": (0x702, "AGV_DRIVE", 3, 100, E2E + ("State",)),
+    "WHEEL_ODOMETRY": (0x122, "AGV_DRIVE", 6, 1, E2E + ("LeftTicks", "RightTicks")),
+    "RANGE_SENSOR": (0x123, "AGV_DRIVE", 4, 1, E2E + ("Valid", "Distance")),
+    "HOST_HEARTBEAT": (0x780, "HOST", 3, 100, E2E + ("State",)),
+    "ARM_HEARTBEAT": (0x781, "ARM_DRIVE", 3, 100, E2E + ("State",)),
+    "AGV_HEARTBEAT": (0x782, "AGV_DRIVE", 3, 100, E2E + ("State",)),
 }
 
 
 def test_packaged_dbc_is_reachable_as_package_data() -> None:
     resource = importlib.resources.files("rtloop.hal.wire") / "rtloop.dbc"
     assert resource.is_file()
-    assert "BO_ 256 TORQUE_CMD" in resource.read_text()
+    assert "BO_ 272 TORQUE_CMD" in resource.read_text()
 
 
 def test_dbc_loads_strict_and_has_the_documented_messages(dbc: Database) -> None:
@@ -84,3 +84,23 @@ def test_value_tables_are_the_generated_enums(dbc: Database) -> None:
 
 def test_bitrate_is_one_megabit(dbc: Database) -> None:
     assert dbc.dbc.attributes["Baudrate"].value == 1_000_000
+
+
+def canopen_cob_ids(nodes: range = range(1, 128)) -> set[int]:
+    """Every COB-ID of CANopen's predefined connection set (CiA 301) for ``nodes``."""
+    ids = {0x000, 0x080, 0x100, 0x7E4, 0x7E5}  # NMT, SYNC, TIME, LSS
+    for n in nodes:
+        ids |= {0x080 + n, 0x700 + n}  # EMCY, heartbeat
+        ids |= {base + n for base in (0x180, 0x200, 0x280, 0x300, 0x380, 0x400, 0x480, 0x500,
+                                      0x580, 0x600)}  # TPDO1..4, RPDO1..4, SDO
+    return ids
+
+
+def test_no_dbc_id_is_a_canopen_cob_id_of_any_node() -> None:
+    """An AGV's reading-head board and CiA 402 drives (nodes 1..127) may share one bus."""
+    db = cantools.database.load_file(str(importlib.resources.files("rtloop.hal.wire")
+                                         / "rtloop.dbc"))
+    shared = {m.name: hex(m.frame_id) for m in db.messages
+              if m.frame_id in canopen_cob_ids()}
+    assert not shared, f"DBC frames on CANopen COB-IDs: {shared}"
+    assert 0x100 in canopen_cob_ids() and 0x701 in canopen_cob_ids(range(1, 2))  # the checker

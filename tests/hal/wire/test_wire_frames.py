@@ -169,8 +169,8 @@ def test_counter_helpers_wrap() -> None:
 
 def test_joint_of_frame_id() -> None:
     assert [joint_of_frame_id(i) for i in (0x111, 0x112, 0x113)] == [1, 2, 3]
-    with pytest.raises(ValueError, match="0x100 is not a joint state frame"):
-        joint_of_frame_id(0x100)
+    with pytest.raises(ValueError, match="0x110 is not a joint state frame"):
+        joint_of_frame_id(0x110)
 
 
 def test_other_encoder_resolution_changes_only_the_scale() -> None:
