@@ -219,7 +219,8 @@ class FaultInjector:
                 data = bytes([data[0] ^ 0x01]) + data[1:]
             else:
                 data = self._repeat(direction, frame_id, data)
-        self._last_counter[(direction, frame_id)] = data[1] & 0x0F
+        if len(data) > 1:   # frames without an E2E header (CANopen SYNC, boot-up) have none
+            self._last_counter[(direction, frame_id)] = data[1] & 0x0F
         return frame_id, data
 
     def _repeat(self, direction: str, frame_id: int, data: bytes) -> bytes:

@@ -10,6 +10,10 @@ virtual:// buses exist inside one process only: run FirmwareNode in a thread for
 torque command (deterministic, works on slow machines). Fault grammar: docs/firmware.md.
 --plant agv plays the AGV base of docs/agv-vehicle.md on the track of --track (WHEEL_CMD in;
 READING_HEADS, WHEEL_ODOMETRY, RANGE_SENSOR out; default period 10 ms, the host's).
+--profile cia402 plays the arm as three CiA 402 servo drives on CANopen instead (node IDs
+--node-ids, default 1,2,3; the project's EDS; one plant period per SYNC with --lockstep; the
+host configures the watchdogs by SDO: docs/hil-guide.md). Its faults: drop, delay, silent,
+drive-fault (CANopen frames carry no E2E bytes to corrupt or repeat).
 
 exit codes: 0 --duration reached, 2 usage/URL/config error, 130 SIGINT, 143 SIGTERM
 (torque is zeroed and the last frames sent in every case).
@@ -19,6 +23,7 @@ examples:
   rtloop firmware --bus socketcan://vcan0 --payload-kg 0 --initial-error-mm 412 \\
       --fault corrupt-crc:every=50 --fault drive-fault:after=10
   rtloop firmware --plant agv --track track.json --slcan-pty --lockstep --seed 3
+  rtloop firmware --profile cia402 --slcan-pty --lockstep --scenario fig4
 """
 
 from __future__ import annotations
@@ -57,6 +62,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     where.add_argument("--bus", metavar="URL", help="socketcan://CHANNEL, e.g. socketcan://vcan0")
     where.add_argument("--slcan-pty", action="store_true",
                        help="be an SLCAN adapter on a new pty; prints its path first")
+    p.add_argument("--profile", default="rtloop", choices=("rtloop", "cia402"),
+                   help="device profile: rtloop (the DBC protocol, default) or cia402 (three "
+                        "CiA 402 drives on CANopen)")
+    p.add_argument("--node-ids", metavar="N,N,N", default=None,
+                   help="cia402: the three drives' CANopen node IDs (default 1,2,3)")
     p.add_argument("--plant", default="tomei3", choices=(*PLANTS, "agv"), help="plant model")
     p.add_argument("--track", metavar="MANIFEST", help="agv: track.json from `rtloop agv track`")
     p.add_argument("--obstacles", metavar="M,M...", default="",
@@ -209,9 +219,54 @@ def _open_port(args: argparse.Namespace) -> FramePort:
     return CanPort.open(url)
 
 
+def _node_ids(text: str | None) -> tuple[int, int, int]:
+    if text is None:
+        return (1, 2, 3)
+    try:
+        ids = tuple(int(x, 0) for x in text.split(","))
+    except ValueError:
+        ids = ()
+    if len(ids) != 3 or len(set(ids)) != 3 or not all(1 <= i <= 127 for i in ids):
+        raise ValueError(f"--node-ids {text!r}: expected three different CANopen node IDs "
+                         "1..127, e.g. 1,2,3")
+    return (ids[0], ids[1], ids[2])
+
+
+def _cia402(args: argparse.Namespace) -> tuple[Callable[[FramePort], FirmwareNode], str]:
+    """Validate the cia402 options; a node factory for the port and the start line."""
+    from rtloop.firmware_sim.cia402.app import check_cia402_faults, cia402_node
+    if args.plant == "agv":
+        raise ValueError("--profile cia402 plays the arm; the AGV base speaks the rtloop "
+                         "profile (drop --plant agv or --profile cia402)")
+    for flag, value in (("--track", args.track), ("--shape", args.shape),
+                        ("--obstacles", args.obstacles or None),
+                        ("--obstacle-at-m", args.obstacle_at_m or None)):
+        if value is not None:
+            raise ValueError(f"{flag} is an AGV option; --profile cia402 plays the arm")
+    for flag, value in (("--watchdog-ms", args.watchdog_ms),
+                        ("--host-heartbeat-ms", args.host_heartbeat_ms)):
+        if value is not None:
+            raise ValueError(f"{flag} is an rtloop-profile option: a CiA 402 drive's watchdogs "
+                             "are configured by the host (0x1006, 0x1016, 0x6007)")
+    ids = _node_ids(args.node_ids)
+    arm, node_settings, _ = _settings(args)
+    faults = _faults(args)
+    check_cia402_faults(faults)
+    config = load_config(args.config)
+    line = (f"firmware: CIA402_DRIVES {arm.plant}, nodes {','.join(map(str, ids))}, "
+            f"{_mode(node_settings)}")
+    return (lambda port: cia402_node(port, arm=arm, node=node_settings, faults=faults,
+                                     config=config, node_ids=ids)), line
+
+
 def run(args: argparse.Namespace) -> int:
     # all validation before any I/O
-    make_node, line = _agv(args) if args.plant == "agv" else _arm(args)
+    if args.profile == "cia402":
+        make_node, line = _cia402(args)
+    else:
+        if args.node_ids is not None:
+            raise ValueError("--node-ids is a cia402 option: give it with --profile cia402")
+        make_node, line = _agv(args) if args.plant == "agv" else _arm(args)
     _faults(args)
     port = _open_port(args)
     stop = threading.Event()
@@ -231,5 +286,8 @@ def run(args: argparse.Namespace) -> int:
             signal.signal(s, handler)
         port.close()
         if node.device is not None:     # the report also follows an error or a signal
-            print("\n".join(format_report(node, node.stats())), flush=True)
+            report = format_report
+            if args.profile == "cia402":
+                from rtloop.firmware_sim.cia402.app import cia402_report as report
+            print("\n".join(report(node, node.stats())), flush=True)
     return EXIT_CODES.get(signal.Signals(caught[0]), 1) if caught else 0
