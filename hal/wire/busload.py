@@ -14,6 +14,13 @@ Two figures: ``average_fraction`` = worst-case bits per second over the hyperper
 cyclic rates, with each event frame counted at its maximum rate (one per GenMsgDelayTime),
 divided by the bitrate; ``worst_slot_fraction`` = the fullest 1 ms slot given the phase
 offsets (GenMsgStartDelayTime), with every event frame assumed to land in that slot.
+
+The cia402 profile (``CanopenCycle``): per cycle one SYNC (0 bytes, 55 bits) and per drive
+RPDO1 (4 bytes, 95 bits), TPDO1 (6 bytes, 115 bits) and TPDO2 (4 bytes, 95 bits): 970 bits for
+three drives; the worst cycle adds the four heartbeats (1 byte, 65 bits each): 1230 bits. At
+1 kHz that is 97.0 % of 1 Mbit/s cyclic and 123.0 % worst, 2.05 times the 60 % budget (630
+bits, 63 points over it); the shortest period within the budget is 1230 / 0.6 = 2050 us
+(``CIA402_PERIOD_US``), where the cycle takes 47.3 % and the worst cycle 60.0 %.
 """
 
 from __future__ import annotations
@@ -143,6 +150,72 @@ def _sends_in(f: ScheduledFrame, start_ms: int, end_ms: int) -> int:
     return max(0, last - first)
 
 
+@dataclass(frozen=True, slots=True)
+class CanopenCycle:
+    """One cycle of the cia402 profile: SYNC, then per drive its RPDOs and TPDOs.
+
+    rpdo_lengths / tpdo_lengths: data bytes of each PDO of one drive (the host's mapping:
+    RPDO1 controlword + target torque = 4; TPDO1 statusword + position actual = 6, TPDO2
+    velocity actual = 4). heartbeat_producers: nodes sending a 1-byte heartbeat (the drives and
+    the host); their periods are far longer than a cycle, but unsynchronised, so the worst
+    cycle has all of them.
+    """
+
+    drives: int = 3
+    rpdo_lengths: tuple[int, ...] = (4,)
+    tpdo_lengths: tuple[int, ...] = (6, 4)
+    sync_length: int = 0
+    heartbeat_producers: int = 4
+
+    def cyclic_bits(self) -> int:
+        """Worst-case stuffed bits of the SYNC and every PDO of one cycle."""
+        per_drive = sum(frame_bits(n) for n in (*self.rpdo_lengths, *self.tpdo_lengths))
+        return frame_bits(self.sync_length) + self.drives * per_drive
+
+    def worst_bits(self) -> int:
+        """The cyclic bits plus every heartbeat landing in the same cycle."""
+        return self.cyclic_bits() + self.heartbeat_producers * frame_bits(1)
+
+
+#: the cia402 profile's cycle: three drives with the host's mapping (hal.cia402)
+CIA402_CYCLE = CanopenCycle()
+
+
+def canopen_fraction(cycle: CanopenCycle, period_us: int,
+                     bitrate_bps: int = BITRATE_BPS) -> tuple[float, float]:
+    """(cyclic, worst) load of ``cycle`` every ``period_us`` as fractions of the bitrate."""
+    if isinstance(period_us, bool) or not isinstance(period_us, int) or period_us < 1:
+        raise ValueError(f"period_us = {period_us!r}: expected an int >= 1 us")
+    capacity = bitrate_bps * period_us * 1e-6
+    return cycle.cyclic_bits() / capacity, cycle.worst_bits() / capacity
+
+
+def shortest_canopen_period_us(cycle: CanopenCycle = CIA402_CYCLE,
+                               bitrate_bps: int = BITRATE_BPS,
+                               budget: float = BUDGET_FRACTION) -> int:
+    """The shortest whole-microsecond period whose worst cycle is within ``budget``."""
+    if not 0.0 < budget <= 1.0:
+        raise ValueError(f"budget = {budget!r}: expected a fraction in (0, 1]")
+    return math.ceil(cycle.worst_bits() * 1e6 / (bitrate_bps * budget) - 1e-9)
+
+
+#: the cia402 profile's default cycle period (0x1006): 2050 us at 1 Mbit/s (module doc)
+CIA402_PERIOD_US = shortest_canopen_period_us()
+
+
+def format_canopen_load(cycle: CanopenCycle = CIA402_CYCLE,
+                        bitrate_bps: int = BITRATE_BPS) -> str:
+    """The cia402 cycle's load at 1 ms and at its shortest period within the budget."""
+    lines = [f"cia402 bus at {bitrate_bps / 1e6:g} Mbit/s: {cycle.drives} drives, "
+             f"{cycle.cyclic_bits()} bit per cycle (SYNC + PDOs), {cycle.worst_bits()} bit "
+             f"worst (+ {cycle.heartbeat_producers} heartbeats)"]
+    for period in (1000, shortest_canopen_period_us(cycle, bitrate_bps)):
+        cyclic, worst = canopen_fraction(cycle, period, bitrate_bps)
+        lines.append(f"  period {period:5d} us: cyclic {cyclic:6.1%}, worst {worst:6.1%} "
+                     f"(budget {BUDGET_FRACTION:.0%})")
+    return "\n".join(lines)
+
+
 ARM_BUS = bus_config("ARM_DRIVE")
 AGV_BUS = bus_config("AGV_DRIVE")
 
@@ -162,6 +235,7 @@ def format_load(config: BusConfig) -> str:
 def main() -> int:
     for config in (ARM_BUS, AGV_BUS):
         print(format_load(config))
+    print(format_canopen_load())
     return 0
 
 

@@ -1,0 +1,180 @@
+"""The python-can and python-canopen side of the cia402 backend: bus, SDO, NMT, frames in.
+
+With ``hal.can_link`` the only host modules importing ``can`` (and the only one importing
+``canopen``): :class:`Cia402Bus` makes the python-can bus itself and hands it to a
+``canopen.Network``, whose receive thread (python-can's ``Notifier``) serves canopen's SDO
+clients and puts every frame the cycle needs (TPDOs, EMCY, heartbeats) on one queue, stamped
+with the backend's clock when the thread got it. The control thread sends the cycle's frames
+(RPDOs, SYNC, the host heartbeat) itself with :meth:`Cia402Bus.send`: no free-running timer.
+SDO transfers go through canopen's ``RemoteNode.sdo`` (expedited for everything rtloop
+writes); their failures become :mod:`hal.cia402_faults` errors naming the node, the object and
+the abort code.
+"""
+
+from __future__ import annotations
+
+import queue
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import can
+import canopen
+from canopen.sdo import SdoAbortedError, SdoCommunicationError, SdoVariable
+
+from rtloop.hal.cia402_faults import Cia402Fault, Cia402TimeoutError, cia402_error
+from rtloop.hal.cia402_settings import Cia402Settings
+from rtloop.hal.errors import HalError
+from rtloop.hal.wire import cia402 as w
+
+
+class Frame(NamedTuple):
+    """A received frame: COB-ID, data, the backend clock's time when it was received."""
+
+    cob_id: int
+    data: bytes
+    stamp_s: float
+
+
+class Cia402Bus:
+    """One python-can bus, its canopen network and the drives' ``RemoteNode`` objects."""
+
+    def __init__(self, settings: Cia402Settings, description: str,
+                 now: Callable[[], float]) -> None:
+        self.settings = settings
+        self.description = description
+        self.now = now
+        self.frames: queue.SimpleQueue[Frame] = queue.SimpleQueue()
+        self.network: canopen.Network | None = None
+        self.nodes: dict[int, canopen.RemoteNode] = {}
+
+    # --- lifecycle ---------------------------------------------------------------------
+    def open(self) -> None:
+        """Open the bus, read the EDS files, subscribe the cycle's frames; no frame sent."""
+        s = self.settings
+        nodes = {}
+        for node_id, eds in zip(s.nodes, s.eds):
+            path = eds if eds is not None else w.eds_path()
+            try:
+                od = canopen.import_od(str(path), node_id)
+            except (OSError, ValueError, KeyError) as exc:
+                raise cia402_error(self.description, Cia402Fault.OPEN_FAILED, node_id,
+                                   f"cannot read the EDS {str(path)!r}: {exc}") from exc
+            nodes[node_id] = canopen.RemoteNode(node_id, od)
+        kwargs: dict[str, Any] = {"interface": s.scheme, "channel": s.channel}
+        if s.scheme == "slcan":
+            kwargs.update(bitrate=s.bitrate, tty_baudrate=s.tty_baudrate)
+        try:
+            bus = can.Bus(**kwargs)
+        except (can.CanError, OSError, ValueError) as exc:
+            raise cia402_error(self.description, Cia402Fault.OPEN_FAILED, None,
+                               f"cannot open the bus: {exc}") from exc
+        network = canopen.Network(bus)
+        for node in nodes.values():
+            network.add_node(node)
+            node.sdo.RESPONSE_TIMEOUT = s.sdo_s
+            node.sdo.MAX_RETRIES = 0
+            for cob_id in (w.EMCY_BASE + node.id, w.HEARTBEAT_BASE + node.id,
+                           *(base + node.id for base in w.TPDO_BASES[:2])):
+                network.subscribe(cob_id, self._on_frame)
+        network.connect()                     # starts the receive thread on our bus
+        self.network, self.nodes = network, nodes
+
+    def close(self) -> None:
+        """Stop the receive thread and shut the bus; never raises (the bus may be gone)."""
+        network, self.network = self.network, None
+        if network is not None:
+            try:
+                network.disconnect()
+            except (can.CanError, OSError, ValueError, RuntimeError):
+                pass
+
+    def _on_frame(self, can_id: int, data: bytearray, timestamp: float) -> None:
+        self.frames.put(Frame(can_id, bytes(data), self.now()))
+
+    # --- frames out ----------------------------------------------------------------------
+    def send(self, cob_id: int, data: bytes) -> None:
+        """Send one frame now; a failure is a BUS fault (the receive thread's one too)."""
+        network = self.network
+        assert network is not None
+        try:
+            network.send_message(cob_id, data)
+        except (can.CanError, OSError, ValueError) as exc:
+            raise cia402_error(self.description, Cia402Fault.BUS, None,
+                               f"send of 0x{cob_id:03X} failed: {exc}") from exc
+        except Exception as exc:   # noqa: BLE001 - network.check() re-raises the thread's
+            raise cia402_error(self.description, Cia402Fault.BUS, None,
+                               f"the receive thread failed: {type(exc).__name__}: "
+                               f"{exc}") from exc
+
+    def nmt(self, command: int, node_id: int) -> None:
+        """One NMT command (0x01 start, 0x80 pre-operational, 0x81 reset node) to a node."""
+        self.send(w.NMT_ID, bytes([command, node_id]))
+
+    def take(self, timeout_s: float) -> Frame | None:
+        """The next received frame within ``timeout_s`` (0: only a queued one), or None."""
+        try:
+            if timeout_s <= 0.0:
+                return self.frames.get_nowait()
+            return self.frames.get(timeout=timeout_s)
+        except queue.Empty:
+            return None
+
+    # --- SDO -------------------------------------------------------------------------------
+    def read(self, node_id: int, index: int, subindex: int = 0) -> int:
+        """Upload one object by SDO and decode it with the node's EDS."""
+        var = self._var(node_id, index, subindex)
+        try:
+            value: int = var.raw
+        except SdoAbortedError as exc:
+            raise cia402_error(self.description, Cia402Fault.SDO_ABORT, node_id,
+                               f"reading 0x{index:04X}:{subindex} was refused",
+                               exc.code) from None
+        except SdoCommunicationError as exc:
+            raise Cia402TimeoutError(self.description, node_id,
+                                     f"reading 0x{index:04X}:{subindex}: {exc} within "
+                                     f"{self.settings.sdo_s * 1e3:g} ms") from None
+        return value
+
+    def write(self, node_id: int, index: int, subindex: int, value: int) -> None:
+        """Download one object by SDO (encoded with the node's EDS)."""
+        var = self._var(node_id, index, subindex)
+        try:
+            var.raw = value
+        except SdoAbortedError as exc:
+            raise cia402_error(self.description, Cia402Fault.SDO_ABORT, node_id,
+                               f"writing {value} to 0x{index:04X}:{subindex} was refused",
+                               exc.code) from None
+        except SdoCommunicationError as exc:
+            raise Cia402TimeoutError(self.description, node_id,
+                                     f"writing 0x{index:04X}:{subindex}: {exc} within "
+                                     f"{self.settings.sdo_s * 1e3:g} ms") from None
+
+    def write_checked(self, node_id: int, index: int, subindex: int, value: int) -> None:
+        """Write, then read back and compare (READBACK fault on a difference)."""
+        self.write(node_id, index, subindex, value)
+        got = self.read(node_id, index, subindex)
+        if got != value:
+            raise cia402_error(self.description, Cia402Fault.READBACK, node_id,
+                               f"0x{index:04X}:{subindex} reads back {got} after writing "
+                               f"{value}")
+
+    def _var(self, node_id: int, index: int, subindex: int) -> Any:
+        node = self.nodes[node_id]
+        try:
+            obj = node.sdo[index]
+            return obj if isinstance(obj, SdoVariable) else obj[subindex]
+        except KeyError:
+            path = self.settings.eds[self.settings.nodes.index(node_id)] or w.eds_path()
+            raise cia402_error(self.description, Cia402Fault.NOT_A_SERVO_402, node_id,
+                               f"its EDS {str(Path(path))!r} has no object "
+                               f"0x{index:04X}:{subindex}, which rtloop needs") from None
+
+
+def best_effort(action: Callable[[], None]) -> str | None:
+    """Run ``action``; the HAL error it raised as text (None if it succeeded)."""
+    try:
+        action()
+    except HalError as exc:
+        return str(exc)
+    return None
