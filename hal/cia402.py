@@ -21,7 +21,8 @@ Lifecycle (``hal.backend``):
   on, enable operation), confirming each state in the statusword; a drive in FAULT is reset
   only with ``fault_reset=1`` (otherwise DRIVE_FAULT with its 0x603F code); 0x6061 read back
   must say 10. Once a drive is enabled its SYNC watchdog runs: the backend keeps SYNC and
-  RPDOs (zero torque) going between the SDO transfers that follow.
+  RPDOs (zero torque) going between the SDO transfers that follow (paced clock only: on a
+  stepped clock the drives are lockstep, and a SYNC is a plant period).
 - ``deactivate()``: zero torque, quick stop and disable voltage on every drive (by SDO, and
   in the RPDO's controlword); every fault path does the same (best effort).
 - ``close()``: the same if a drive may be enabled, NMT pre-operational, then the bus.
@@ -32,7 +33,8 @@ One cycle (the loop calls ``read()`` then ``write()``):
   0x6072 and INT16, counted as ``torque_saturated``), sends RPDO1 of each drive and then ONE
   SYNC: the drives actuate the torques at that SYNC and answer with their TPDOs.
 - ``read()`` collects TPDO1 and TPDO2 of every drive until all six arrived or the cycle
-  deadline (``cycle_deadline_ms``) passed; the measurement is fresh only when all arrived
+  deadline (``cycle_deadline_ms``) passed, then drains what is queued (EMCY and heartbeats
+  that came while nobody read are seen in order); the measurement is fresh only when all arrived
   (otherwise the last one, ``fresh`` False). If nothing was sent since the last read (the
   first cycle, reads while INACTIVE) it first sends the held RPDOs and a SYNC itself; before
   the first activation (NMT pre-operational: no PDOs) it reads 0x6064 / 0x606C by SDO.
@@ -268,9 +270,15 @@ class Cia402Backend(Backend):
                                    f"{target.name}, for {STATE_TIMEOUT_S:g} s")
 
     def _keepalive(self) -> None:
-        """Between SDO transfers once a drive may be enabled: RPDOs + SYNC every cycle."""
+        """Between SDO transfers once a drive may be enabled: RPDOs + SYNC every cycle.
+
+        Paced clock only: a lockstep drive (stepped clock) advances its plant one period per
+        SYNC, so extra SYNCs would make the run depend on how long the SDO transfers took;
+        its SYNC watchdog has a wall-time floor that covers the activation instead.
+        """
         self._heartbeat()
-        if self._enabled and time.monotonic() - self._t_sync >= self.settings.cycle_us * 1e-6:
+        if self._enabled and self.clock.paced and \
+                time.monotonic() - self._t_sync >= self.settings.cycle_us * 1e-6:
             self._send_cycle()
 
     def _on_deactivate(self) -> None:
@@ -347,8 +355,9 @@ class Cia402Backend(Backend):
         ages = list(self.tpdo_age_s)
         stamp, fault = 0.0, None
         deadline = time.monotonic() + self._deadline_s
-        while None in pos or None in vel:
-            frame = bus.take(max(0.0, deadline - time.monotonic()))
+        while True:               # until complete or the deadline, then drain what is queued
+            complete = None not in pos and None not in vel
+            frame = bus.take(0.0 if complete else max(0.0, deadline - time.monotonic()))
             if frame is None:
                 break
             self.stats["frames_received"] += 1

@@ -1,0 +1,49 @@
+"""The cia402 backend against ``rtloop firmware --profile cia402 --slcan-pty --lockstep``."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from rtloop.hal.cia402_faults import Cia402Fault, Cia402FaultError
+from rtloop.hal.loop import Outcome
+from rtloop.hal.wire import cia402 as w
+from tests.hal.cia402_fixtures import backend, drives_slcan, drives_virtual, run_apd
+
+DURATION_S = 0.3
+
+
+def test_fig4_over_slcan_matches_the_virtual_bus_and_a_silent_host_faults() -> None:
+    with drives_virtual() as (url, _):
+        b = backend(url)
+        try:
+            b.configure()
+            _, reference = run_apd(b, DURATION_S)
+        finally:
+            b.close()
+    with drives_slcan("--scenario", "fig4", "--period-ms", "1") as (url, proc):
+        b = backend(url + "&cycle_us=1000")
+        try:
+            b.configure()
+            result, arrays = run_apd(b, DURATION_S)
+            assert result.outcome is Outcome.COMPLETED, result
+            assert arrays["fresh"].all()
+            # the same plant and wire units: the same trajectory, frame for frame
+            assert np.abs(arrays["q_rad"] - reference["q_rad"]).max() < 1e-9
+            b.activate()
+            b.read()
+            b.write(b.shape.zero_command())
+            time.sleep(0.4)                     # the host goes silent: 0x1016 trips
+            with pytest.raises(Cia402FaultError) as err:
+                for _ in range(3):
+                    b.read()
+                    b.write(b.shape.zero_command())
+            assert err.value.kind in (Cia402Fault.EMCY, Cia402Fault.DRIVE_FAULT)
+            assert err.value.code == w.EMCY_HEARTBEAT
+        finally:
+            b.close()
+        proc.terminate()
+        out = proc.communicate(timeout=10)[0]
+    assert "FAULT 0x8130" in out and "drives: node 1 FAULT" in out   # latched
