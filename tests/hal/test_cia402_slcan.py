@@ -24,7 +24,8 @@ def test_fig4_over_slcan_matches_the_virtual_bus_and_a_silent_host_faults() -> N
         finally:
             b.close()
     with drives_slcan("--scenario", "fig4", "--period-ms", "1") as (url, proc):
-        b = backend(url + "&cycle_us=1000")
+        # a pty on a loaded machine stalls for tens of ms: a consumer time with margin
+        b = backend(url + "&cycle_us=1000&consumer_ms=500")
         try:
             b.configure()
             result, arrays = run_apd(b, DURATION_S)
@@ -35,7 +36,7 @@ def test_fig4_over_slcan_matches_the_virtual_bus_and_a_silent_host_faults() -> N
             b.activate()
             b.read()
             b.write(b.shape.zero_command())
-            time.sleep(0.4)                     # the host goes silent: 0x1016 trips
+            time.sleep(1.0)                     # the host goes silent: 0x1016 trips
             with pytest.raises(Cia402FaultError) as err:
                 for _ in range(3):
                     b.read()
