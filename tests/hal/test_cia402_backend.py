@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from rtloop.firmware_sim.faults import FaultSpec
-from rtloop.firmware_sim.node import FirmwareNode
 from rtloop.hal.backend import State
 from rtloop.hal.cia402 import Cia402Backend
 from rtloop.hal.cia402_faults import Cia402Fault, Cia402FaultError, Cia402LinkError
