@@ -96,6 +96,16 @@ class Backend(ABC):
         """The backend's validated settings for ``parsed``; HalConfigError, no I/O."""
 
     @classmethod
+    def loop_period_s(cls, settings: BackendSettings) -> float | None:
+        """The loop period the device is configured for (CiA 402's 0x1006), or None: any.
+
+        A backend whose device runs a communication cycle of its own declares it here, so the
+        period is declared once (in its URL) and the command's ``--period`` is checked
+        against it before any I/O.
+        """
+        return None
+
+    @classmethod
     def with_plant(cls, settings: BackendSettings, plant: object) -> BackendSettings:
         """``settings`` with a simulated plant's data; a real device has its own plant."""
         return settings

@@ -93,6 +93,11 @@ class Cia402Backend(Backend):
     def parse_url(cls, parsed: ParsedUrl) -> Cia402Settings:
         return parse_cia402_url(parsed)
 
+    @classmethod
+    def loop_period_s(cls, settings: Any) -> float:
+        """The communication cycle 0x1006 (``cycle_us``): one SYNC per loop period."""
+        return float(settings.cycle_us) * 1e-6
+
     def __init__(self, settings: Cia402Settings, clock: Clock) -> None:
         super().__init__(settings, clock)
         self.settings: Cia402Settings = settings
@@ -182,7 +187,8 @@ class Cia402Backend(Backend):
             self._map_pdo(node_id, w.TPDO_COMM + n, w.TPDO_BASES[n],
                           (tpdo1, tpdo2)[n] if n < 2 else ())
         write(node_id, w.PRODUCER_HEARTBEAT, 0, s.drive_heartbeat_ms)
-        write(node_id, w.CONSUMER_HEARTBEAT, 1, (s.host_id << 16) | s.consumer_ms)
+        consumer_ms = s.consumer_ms_for(self.clock.paced)
+        write(node_id, w.CONSUMER_HEARTBEAT, 1, (s.host_id << 16) | consumer_ms)
         write(node_id, w.ABORT_CONNECTION, 0, w.ABORT_FAULT)
         write(node_id, w.FAULT_REACTION_OPTION, 0, 2)
         write(node_id, w.QUICK_STOP_OPTION, 0, 2)

@@ -17,7 +17,9 @@ Grammar::
       heartbeat_ms    the host's heartbeat period (sent by the loop, COB-ID 0x700 + host_id),
                       ms, 1..10000 (default 25)
       consumer_ms     the drives' heartbeat consumer time 0x1016 for the host, ms, 0 = off,
-                      0..65535 (default 100)
+                      0..65535 (default 100 with a paced clock; with a stepped one 2000, four
+                      times the host's longest wait for a reply, so that a slow lockstep cycle
+                      is a late cycle, not a lost host)
       drive_heartbeat_ms  the drives' producer heartbeat 0x1017, ms, 0..65535 (default 100);
                       the host faults when a drive's heartbeat is missing 3 times as long
       host_id         the host's node ID (its heartbeat), 1..127 (default 127)
@@ -64,7 +66,7 @@ class Cia402Settings:
     eds: tuple[Path | None, ...] = (None, None, None)   # None: the project's EDS
     cycle_us: int = CIA402_PERIOD_US
     heartbeat_s: float = 0.025
-    consumer_ms: int = 100
+    consumer_ms: int | None = None   # None: by the clock (consumer_ms_for)
     drive_heartbeat_ms: int = 100
     host_id: int = 127
     boot_s: float = 2.0
@@ -77,6 +79,12 @@ class Cia402Settings:
     @property
     def description(self) -> str:
         return f"{self.scheme}://{self.channel}?profile=cia402"
+
+    def consumer_ms_for(self, paced: bool) -> int:
+        """The drives' host-heartbeat consumer time 0x1016 for a paced or a stepped clock."""
+        if self.consumer_ms is not None:
+            return self.consumer_ms
+        return 100 if paced else round(4 * STEPPED_DEADLINE_S * 1e3)
 
     def deadline_s(self, paced: bool) -> float:
         """How long read() waits for the TPDOs of its SYNC, for a paced or a stepped clock."""
@@ -126,7 +134,8 @@ def parse_cia402_url(parsed: ParsedUrl) -> Cia402Settings:
         scheme=parsed.scheme, channel=parsed.target, nodes=nodes, eds=eds,
         cycle_us=o.integer("cycle_us", CIA402_PERIOD_US, 100, 1_000_000, "us"),
         heartbeat_s=_ms(o, "heartbeat_ms", 25.0, 1.0, 10_000.0),
-        consumer_ms=o.integer("consumer_ms", 100, 0, 65535, "ms, 0 = off"),
+        consumer_ms=(o.integer("consumer_ms", 100, 0, 65535, "ms, 0 = off")
+                     if o.has("consumer_ms") else None),
         drive_heartbeat_ms=o.integer("drive_heartbeat_ms", 100, 0, 65535, "ms, 0 = off"),
         host_id=host_id,
         boot_s=_ms(o, "boot_ms", 2000.0, 1.0, 60_000.0),
@@ -141,7 +150,7 @@ def parse_cia402_url(parsed: ParsedUrl) -> Cia402Settings:
     if unknown_eds:
         raise o.error(f"{unknown_eds[0]}: there are {N_JOINTS} joints (eds1..eds{N_JOINTS})")
     o.finish()
-    if s.heartbeat_s * 1e3 * 2 > s.consumer_ms > 0:
+    if s.consumer_ms is not None and s.heartbeat_s * 1e3 * 2 > s.consumer_ms > 0:
         raise o.error(f"consumer_ms={s.consumer_ms} is shorter than two host heartbeats "
                       f"(heartbeat_ms={s.heartbeat_s * 1e3:g}): the drives would trip")
     return s

@@ -26,11 +26,15 @@ def summary_rows(r: SessionResult) -> list[tuple[str, str]]:
         rows.append(("peak torque", _fmt(s["peak_torque_nm"], " N m")))
         rows.append(("payload estimate", _fmt(s["final_payload_estimate_kg"], " kg")))
     link = s.get("link")
-    if link:
+    if link and "state_ok" in link:  # the rtloop profile: E2E-protected state frames
         rows.append(("link frames", f"sent {link['frames_sent']}, received "
                      f"{link['frames_received']}; states ok {link['state_ok']}, crc "
                      f"{link['state_crc_error']}, repeated {link['state_repeated']}, wrong seq "
                      f"{link['state_wrong_sequence']}, missing {link['missing']}"))
+    elif link:  # another device profile (CiA 402): its own counters, by name
+        rows.append(("link frames", ", ".join(f"{k.replace('_', ' ')} {v}"
+                                              for k, v in link.items())))
+    if link and "torque_saturated" in link:
         rows.append(("torque limit", f"{link['torque_saturated']} commands clipped to the "
                      f"wire range" if link["torque_saturated"] else "not reached"))
     lat = t["lateness_us"]

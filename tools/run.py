@@ -100,7 +100,13 @@ def run(args: argparse.Namespace) -> int:
                                 true_payload_kg=config.robot.payload_kg if true_payload is None
                                 else true_payload)
     built_for = fixed_period_s(controller)  # a fixed-step law's period is the default
-    period = args.period if args.period is not None else built_for or config.simulation.period_s
+    device_period = backend_cls.loop_period_s(settings)  # e.g. CiA 402's 0x1006 (cycle_us)
+    period = next(p for p in (args.period, device_period, built_for,
+                              config.simulation.period_s) if p is not None)
+    if device_period is not None and abs(period - device_period) > 1e-9:
+        raise ValueError(f"--period {period:g} s: the drives of {args.hal} run a "
+                         f"{device_period:g} s communication cycle; omit --period, or set "
+                         f"cycle_us={round(period * 1e6)} in the URL")
     loop = LoopSettings(period, args.duration if args.duration > 0 else None,
                         args.max_stale, args.late_us * 1e-6)
     if built_for is not None:

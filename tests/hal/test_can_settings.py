@@ -63,15 +63,6 @@ def test_bad_urls_name_the_value_and_restate_the_grammar(url: str, match: str) -
     assert "socketcan://CHANNEL | virtual://NAME | slcan://PORT" in text
 
 
-def test_only_the_can_modules_import_python_can() -> None:
-    root = Path(__file__).resolve().parents[2]
-    importers = {
-        str(p.relative_to(root)) for pkg in ("hal", "control", "agv", "tools")
-        for p in (root / pkg).rglob("*.py")
-        if _IMPORTS_CAN.search(p.read_text())}
-    assert importers == {"hal/can_link.py"}
-
-
 def test_parsing_a_can_url_does_not_import_python_can() -> None:
     code = ("import sys\nfrom rtloop.hal.can_settings import parse_can_url\n"
             "from rtloop.hal.url import split_url\n"

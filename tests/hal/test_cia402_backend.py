@@ -65,7 +65,8 @@ def test_configure_boots_and_writes_what_it_reads_back() -> None:
                     assert sdo(net, n, w.TPDO_MAP + 1, 1) == w.pdo_entry(w.VELOCITY_ACTUAL, 0, 32)
                     assert sdo(net, n, w.TPDO_COMM, 1) == 0x180 + n
                     assert sdo(net, n, w.TPDO_COMM + 2, 1) & w.PDO_INVALID
-                    assert sdo(net, n, w.CONSUMER_HEARTBEAT, 1) == (127 << 16) | 100
+                    # a stepped host: 4 x its longest reply wait (cia402_settings.consumer_ms_for)
+                    assert sdo(net, n, w.CONSUMER_HEARTBEAT, 1) == (127 << 16) | 2000
                     assert sdo(net, n, w.PRODUCER_HEARTBEAT) == 100
                     assert sdo(net, n, w.ABORT_CONNECTION) == w.ABORT_FAULT
                     assert sdo(net, n, w.FAULT_REACTION_OPTION) == 2
@@ -110,7 +111,7 @@ def test_fig4_reaches_the_state_of_the_rtloop_profile() -> None:
 
 def test_a_silent_host_faults_every_drive_with_emcy() -> None:
     with drives_virtual() as (url, node):
-        b = backend(url)
+        b = backend(url + "&consumer_ms=100")
         try:
             b.configure()
             b.activate()
