@@ -36,6 +36,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from rtloop.agv.approach import approach_speed, at_destination, remaining_m
+from rtloop.agv.feasibility import check_destination
 from rtloop.agv.guidance import GuideTracker
 from rtloop.agv.kinematics import SpeedRamp, wheel_rates
 from rtloop.agv.manoeuvre import (
@@ -182,20 +183,9 @@ class Navigator:
 
     # ---- keyboard / console ------------------------------------------------------------
     def check_destination(self, d_m: float) -> float:
-        L, m = self.track.length_m, self.s.end_margin_m
-        if not math.isfinite(d_m):
-            raise ValueError(f"destination D={d_m!r} is not a number of metres")
-        if self.track.closed:
-            if not 0.0 <= d_m < L:
-                raise ValueError(f"destination D={d_m:g} m is off the track: this loop has "
-                                 f"positions 0 <= D < {L:g} m")
-        elif not 0.0 <= d_m <= L:
-            raise ValueError(f"destination D={d_m:g} m is off the track: positions run "
-                             f"0..{L:g} m")
-        elif not m <= d_m <= L - m:
-            raise ValueError(f"destination D={d_m:g} m is unreachable: the vehicle cannot stop "
-                             f"within {m:g} m of a track end; use {m:g}..{L - m:g} m")
-        return d_m
+        """``d_m`` if the vehicle can stop there; ValueError naming why not (the rule is
+        agv.feasibility.check_destination, also checked before a mission starts)."""
+        return check_destination(self.track, self.s, d_m)
 
     def set_destination(self, d_m: float) -> None:
         self.destination_m = self.last_destination_m = self.check_destination(d_m)

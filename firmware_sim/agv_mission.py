@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from rtloop.agv.decoder import DecoderState
+from rtloop.agv.feasibility import check_mission
 from rtloop.agv.navigator import AgvInput, Navigator, NavigatorSettings, NavState
 from rtloop.agv.path import GuidePath, build_path
 from rtloop.agv.track import Track
@@ -42,9 +43,40 @@ class MissionSpec:
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
     settings: NavigatorSettings = field(default_factory=NavigatorSettings)
 
+    def __post_init__(self) -> None:
+        """Refuse a mission that cannot work, before any work (agv.feasibility)."""
+        self.check(self.destination_m)
+
+    def check(self, destination_m: float | None) -> None:
+        """ValueError naming why this world, with ``destination_m`` (None: not known yet),
+        cannot work: start, destination or obstacle off the track, an obstacle too close to
+        avoid, D behind an obstacle, ... (the rules: agv.feasibility)."""
+        check_mission(self.track, self.vehicle, self.settings, self.start_s_m, destination_m,
+                      self.obstacles_at_m, self.obstacle_radius_m, self.period_s)
+
     def path(self) -> GuidePath:
         shape = self.shape or ("stadium" if self.track.closed else "line")
         return build_path(shape, self.track.length_m, self.track.closed, self.radius_m)
+
+
+def stop_reason(nav: Navigator, collided: bool, ended: str | None = None) -> str:
+    """Why a mission stopped, in words a result file and a command's last line carry.
+
+    ``collided`` first (whatever else happened); then ``ended``, how the loop around the
+    navigator ended if not by the navigator (``time limit``, ``interrupted: SIGTERM``, ``link
+    lost: ...``, ``watchdog: ...``, ``stale heads: ...``); then the navigator's own end:
+    ``arrived`` (stopped at D), ``aborted: <its message>`` (ABORT, or a destination it
+    refused on the way), ``stopped by the operator`` (the console's STOP).
+    """
+    if collided:
+        return "collided"
+    if ended is not None:
+        return ended
+    if nav.state is NavState.ABORT or (nav.message and nav.done):
+        return f"aborted: {nav.message}"
+    if nav.done and nav.state is NavState.STOP:
+        return "stopped by the operator" if nav.destination_m is None else "arrived"
+    return "time limit"
 
 
 @dataclass
@@ -62,6 +94,9 @@ class MissionResult:
     odo_xy: list[tuple[float, float]]
     recoveries_xy: list[tuple[float, float]]
     obstacles: list[tuple[float, float, float]]
+    # Why it stopped (see stop_reason); "collided" names where and when in collision.
+    stop_reason: str = ""
+    collision: dict[str, float] | None = None  # t_s, s_m, x_m, y_m of the first contact
 
     def to_json(self) -> dict[str, Any]:
         return {"destination_m": self.destination_m,
@@ -71,7 +106,16 @@ class MissionResult:
                                               else round(self.final_reported_position_m, 6)),
                 "stopped": self.stopped, "states": self.states,
                 "wrong_lock_events": self.wrong_lock_events, "collided": self.collided,
-                "message": self.message, "duration_s": round(self.duration_s, 3)}
+                "message": self.message, "duration_s": round(self.duration_s, 3),
+                "stop_reason": self.stop_reason, "collision": self.collision}
+
+    def summary_line(self) -> str:
+        """The command's last line: how the mission ended, and where a collision was."""
+        if self.collision is not None:
+            c = self.collision
+            return (f"stop_reason: collided at t={c['t_s']:.2f} s, arc length "
+                    f"{c['s_m']:.3f} m (x={c['x_m']:.3f}, y={c['y_m']:.3f} m)")
+        return f"stop_reason: {self.stop_reason}"
 
 
 def wrong_lock(nav: Navigator, plant: AgvPlant) -> bool:
@@ -118,34 +162,59 @@ class Mission:
 
     def run(self, on_step: Callable[[Mission], None] | None = None,
             log_every: int = 5) -> MissionResult:
+        """Step until the navigator is done, has aborted, the AGV collided (a real one
+        would stop against the obstacle) or ``max_time_s``; Ctrl-C ends it with the result
+        so far (``stop_reason`` "interrupted")."""
         s = self.spec
         true_xy: list[tuple[float, float]] = []
         odo_xy: list[tuple[float, float]] = []
         rec_xy: list[tuple[float, float]] = []
         n_rec = 0
-        for k in range(int(s.max_time_s / s.period_s)):
-            self.step()
-            if on_step is not None:
-                on_step(self)
-            if k % log_every == 0:
-                b = self.plant.base
-                true_xy.append((b.x, b.y))
-                odo_xy.append(self.odo_world_xy())
-            if len(self.nav.recoveries) > n_rec:
-                n_rec = len(self.nav.recoveries)
-                rec_xy.append((self.plant.base.x, self.plant.base.y))
-            if self.finished():
-                break
-        return self.result(true_xy, odo_xy, rec_xy)
+        ended: str | None = "time limit"
+        try:
+            for k in range(int(s.max_time_s / s.period_s)):
+                self.step()
+                if on_step is not None:
+                    on_step(self)
+                if k % log_every == 0:
+                    b = self.plant.base
+                    true_xy.append((b.x, b.y))
+                    odo_xy.append(self.odo_world_xy())
+                if len(self.nav.recoveries) > n_rec:
+                    n_rec = len(self.nav.recoveries)
+                    rec_xy.append((self.plant.base.x, self.plant.base.y))
+                if self.plant.collided or self.finished():
+                    ended = None
+                    break
+        except KeyboardInterrupt:
+            ended = "interrupted"
+        return self.result(true_xy, odo_xy, rec_xy, ended)
 
     def result(self, true_xy: list[tuple[float, float]], odo_xy: list[tuple[float, float]],
-               rec_xy: list[tuple[float, float]]) -> MissionResult:
+               rec_xy: list[tuple[float, float]], ended: str | None = None) -> MissionResult:
+        """The result so far; ``ended``: how the run ended if not by the navigator."""
         nav = self.nav
-        states = [{"t_s": round(e.stamp_s, 3), "state": e.state,
-                   "position_m": None if e.position_m is None else round(e.position_m, 4),
-                   "note": e.note} for e in nav.events]
-        return MissionResult(
+        res = MissionResult(
             nav.last_destination_m, self.plant.true_s_m(), nav.position_m(),
-            nav.done and nav.state is NavState.STOP, states, self.wrong_locks,
+            nav.done and nav.state is NavState.STOP, nav_states(nav), self.wrong_locks,
             self.plant.collided, nav.message, self.plant.t_s, true_xy, odo_xy, rec_xy,
             [(o.x_m, o.y_m, o.radius_m) for o in self.world.obstacles])
+        res.stop_reason = stop_reason(nav, self.plant.collided, ended)
+        res.collision = collision_record(self.plant)
+        return res
+
+
+def nav_states(nav: Navigator) -> list[dict[str, Any]]:
+    """The navigator's state changes as result.json lists them."""
+    return [{"t_s": round(e.stamp_s, 3), "state": e.state,
+             "position_m": None if e.position_m is None else round(e.position_m, 4),
+             "note": e.note} for e in nav.events]
+
+
+def collision_record(plant: AgvPlant) -> dict[str, float] | None:
+    """Where and when the AGV touched an obstacle (within a control period), or None."""
+    if not plant.collided:
+        return None
+    b = plant.base
+    return {"t_s": round(plant.t_s, 3), "s_m": round(plant.true_s_m(), 4),
+            "x_m": round(b.x, 4), "y_m": round(b.y, 4)}

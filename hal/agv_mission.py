@@ -18,20 +18,29 @@ Two steps, both host side:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import urlencode
 
 from rtloop.agv.manifest import load_manifest
-from rtloop.agv.navigator import AgvInput, Navigator, NavState, WheelSpeeds
+from rtloop.agv.navigator import AgvInput, NavEvent, Navigator, NavState, WheelSpeeds
 from rtloop.agv.path import GuidePath
-from rtloop.firmware_sim.agv_mission import MissionResult, MissionSpec, wrong_lock
+from rtloop.firmware_sim.agv_mission import (
+    MissionResult,
+    MissionSpec,
+    collision_record,
+    nav_states,
+    stop_reason,
+    wrong_lock,
+)
 from rtloop.firmware_sim.agv_plant import AgvPlant
 from rtloop.hal.agv_adapter import AgvAdapter, NavigatorController
 from rtloop.hal.backend import Backend
 from rtloop.hal.clock import Clock, PacedClock, SteppedClock
-from rtloop.hal.errors import HalConfigError
-from rtloop.hal.loop import ControlLoop, LoopSettings, StopFlag
+from rtloop.hal.errors import HalConfigError, HalConnectionError, HalTimeoutError
+from rtloop.hal.loop import ControlLoop, LoopResult, LoopSettings, Outcome, StopFlag
+from rtloop.hal.session import stop_on_signals
 from rtloop.hal.sim_agv import AgvSimBackend
 from rtloop.hal.url import ParsedUrl, open_backend, split_url
 
@@ -170,58 +179,125 @@ def open_agv_backend(url: str, clock: Clock) -> Backend:
     return open_backend(url, clock, device="agv", command="rtloop agv drive")
 
 
+def loop_stop_reason(result: LoopResult) -> str | None:
+    """How the loop ended, as a mission's ``stop_reason``; None: the navigator ended it.
+
+    A signal is ``interrupted: SIGINT|SIGTERM``; consecutive stale samples ``stale heads``; a
+    fault the drive reports as its watchdog ``watchdog``; a lost or silent link (the other
+    end gone, a time-out, an OS error under python-can) ``link lost``; the time limit
+    ``time limit``. Each with the loop's message after a colon.
+    """
+    o, msg = result.outcome, result.message
+    if o in (Outcome.SIGINT, Outcome.SIGTERM):
+        return f"interrupted: {o.name}"
+    if o is Outcome.STALE:
+        return f"stale heads: {msg}"
+    if o is Outcome.FAULT:
+        err = result.error
+        if "WATCHDOG" in msg:
+            return f"watchdog: {msg}"
+        if isinstance(err, (HalConnectionError, HalTimeoutError, OSError)) or (
+                err is not None and isinstance(err.__cause__, OSError)):
+            return f"link lost: {msg}"
+        return f"fault: {msg}"
+    return None if msg == MISSION_FINISHED else "time limit"
+
+
+MISSION_FINISHED = "mission finished"
+
+
 def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None,
-                    truth: AgvPlant | None = None, paced: bool = False
+                    truth: AgvPlant | None = None, paced: bool = False,
+                    on_event: Callable[[NavEvent], None] | None = None,
                     ) -> tuple[MissionResult, GuidePath]:
     """Open ``url``, run the mission through the fixed-rate loop and score it.
 
     ``url`` is opened as given (settle the world first with :func:`mission_url`). The
     loop's clock is stepped (as fast as the backend answers: sim://, a lockstep device)
-    or, with ``paced``, the wall clock (a device running in real time).
+    or, with ``paced``, the wall clock (a device running in real time). ``on_event`` is
+    called with each state change of the navigator as it happens.
 
     Scoring (true position, wrong-lock events, collision) needs the plant's truth: that of
     ``sim://agv``, or ``truth`` (a plant in this process behind another backend, e.g. the
     firmware node of a virtual:// bus); without either the true position is NaN and no
-    wrong lock is counted. Raises RuntimeError naming the loop's fault.
+    wrong lock is counted. A collision seen in that truth ends the mission.
+
+    Raises ValueError (HalConfigError) before any I/O: a URL that is no AGV's, or (sim://agv)
+    a mission in its world that cannot work (agv.feasibility). Every fault after that, in
+    every phase (configure, the loop, close), and SIGINT/SIGTERM end the mission with a
+    result: its ``stop_reason`` names what happened (:func:`loop_stop_reason`), with the
+    positions and events known by then.
     """
     clock: Clock = PacedClock() if paced else SteppedClock()
     backend = open_agv_backend(url, clock)
-    with backend:
-        sim = backend if isinstance(backend, AgvSimBackend) else None
-        plant = sim.plant if sim is not None else truth
-        track = sim.spec.track if sim is not None else spec.track
-        path = sim.mission.world.path if sim is not None else spec.path()
-        nav = Navigator(track, path, spec.vehicle, spec.settings)
-        if destination_m is not None:
-            nav.set_destination(destination_m)
-        stop = StopFlag()
-        ctrl = NavigatorController(nav, stop)
-        wrong = [0]
+    sim = backend if isinstance(backend, AgvSimBackend) else None
+    if sim is not None:
+        sim.spec.check(destination_m)               # the world's obstacles are the URL's
+    track = sim.spec.track if sim is not None else spec.track
+    path = sim.spec.path() if sim is not None else spec.path()
+    nav = Navigator(track, path, spec.vehicle, spec.settings)
+    if destination_m is not None:
+        nav.set_destination(destination_m)
+    stop = StopFlag()
+    plant: list[AgvPlant | None] = [truth]
+    wrong = [0]
+    ended: str | None = None
+    with stop_on_signals(stop):
+        try:
+            backend.configure()
+        except Exception as exc:  # noqa: BLE001 - reported as the mission's stop_reason
+            ended = loop_stop_reason(LoopResult(Outcome.FAULT, f"configure: {exc}",
+                                                error=exc)) or ""
+        else:
+            if sim is not None:
+                plant[0] = sim.plant
+            ctrl = _controller(nav, stop, plant[0], wrong, on_event)
+            loop = ControlLoop(backend, ctrl, AgvAdapter(), clock,
+                               LoopSettings(spec.period_s, spec.max_time_s), stop=stop)
+            ended = loop_stop_reason(loop.run())
+        finally:
+            try:
+                backend.close()
+            except Exception as exc:  # noqa: BLE001 - the mission is over; say how close went
+                if ended is None:
+                    ended = f"link lost: close: {type(exc).__name__}: {exc}"
+    return _result(nav, plant[0], wrong[0], ended), path
+
+
+def _controller(nav: Navigator, stop: StopFlag, plant: AgvPlant | None, wrong: list[int],
+                on_event: Callable[[NavEvent], None] | None) -> NavigatorController:
+    """The navigator as the loop's controller, scored against ``plant`` when there is one,
+    reporting each new event, and stopping the loop at a collision."""
+    ctrl = NavigatorController(nav, stop)
+    inner = ctrl.step
+    seen = [0]
+
+    def step(state: Navigator, x: AgvInput, dt: float) -> tuple[WheelSpeeds, Navigator]:
+        out, state = inner(state, x, dt)
+        if on_event is not None:
+            for ev in state.events[seen[0]:]:
+                on_event(ev)
+            seen[0] = len(state.events)
         if plant is not None:
-            inner = ctrl.step
-            scored_plant = plant
+            wrong[0] += wrong_lock(state, plant)
+            if plant.collided:
+                stop.outcome, stop.message = Outcome.COMPLETED, MISSION_FINISHED
+        return out, state
 
-            def scored(state: Navigator, x: AgvInput, dt: float
-                       ) -> tuple[WheelSpeeds, Navigator]:
-                out = inner(state, x, dt)
-                wrong[0] += wrong_lock(state, scored_plant)
-                return out
+    ctrl.step = step  # type: ignore[method-assign]
+    return ctrl
 
-            ctrl.step = scored  # type: ignore[method-assign]
-        loop = ControlLoop(backend, ctrl, AgvAdapter(), clock,
-                           LoopSettings(spec.period_s, spec.max_time_s), stop=stop)
-        result = loop.run()
-        if result.error is not None:
-            raise RuntimeError(f"HAL loop: {result.message}") from result.error
-        true_s = plant.true_s_m() if plant is not None else math.nan
-        states = [{"t_s": round(e.stamp_s, 3), "state": e.state,
-                   "position_m": None if e.position_m is None else round(e.position_m, 4),
-                   "note": e.note} for e in nav.events]
-        obstacles = ([(o.x_m, o.y_m, o.radius_m) for o in plant.world.obstacles]
-                     if plant is not None else [])
-        res = MissionResult(nav.last_destination_m, true_s, nav.position_m(),
-                            nav.done and nav.state is NavState.STOP, states,
-                            wrong[0] if plant is not None else None,
-                            bool(plant.collided) if plant is not None else False,
-                            nav.message, nav._t, [], [], [], obstacles)
-    return res, path
+
+def _result(nav: Navigator, plant: AgvPlant | None, wrong: int, ended: str | None
+            ) -> MissionResult:
+    true_s = plant.true_s_m() if plant is not None else math.nan
+    obstacles = ([(o.x_m, o.y_m, o.radius_m) for o in plant.world.obstacles]
+                 if plant is not None else [])
+    collided = bool(plant.collided) if plant is not None else False
+    res = MissionResult(nav.last_destination_m, true_s, nav.position_m(),
+                        nav.done and nav.state is NavState.STOP, nav_states(nav),
+                        wrong if plant is not None else None, collided, nav.message, nav._t,
+                        [], [], [], obstacles)
+    res.stop_reason = stop_reason(nav, collided, ended)
+    res.collision = collision_record(plant) if plant is not None else None
+    return res

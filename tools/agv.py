@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+import tempfile
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -32,6 +34,36 @@ ACTIONS: dict[str, str] = {
     "decode": "rtloop.tools.agv:DECODE",
     "drive": "rtloop.tools.agv_drive",
 }
+
+
+def writable_dir(path: Path, option: str = "--out") -> Path:
+    """Create directory ``path`` (and its parents) and probe-write a file in it, before any
+    work: an output place that cannot take the result fails now, not after the run (issue
+    12). Raises ValueError naming the option, the path and why."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".rtloop-probe-", dir=path)
+        os.close(fd)
+        os.unlink(probe)
+    except FileExistsError:
+        raise ValueError(f"{option} {path}: exists and is not a directory; expected a "
+                         "directory to write into") from None
+    except OSError as exc:
+        raise ValueError(f"{option} {path}: cannot write there ({exc.strerror or exc}); "
+                         "expected a directory this user can create and write") from None
+    return path
+
+
+def writable_file(path: Path, option: str = "--out") -> Path:
+    """Check before any work that file ``path`` can be written: its directory is created
+    and probed (:func:`writable_dir`), the path is no directory and, if it exists, is
+    writable. Raises ValueError naming the option."""
+    if path.is_dir():
+        raise ValueError(f"{option} {path}: is a directory; expected a file name")
+    writable_dir(path.parent if str(path.parent) else Path("."), option)
+    if path.exists() and not os.access(path, os.W_OK):
+        raise ValueError(f"{option} {path}: the file exists and is not writable")
+    return path
 
 
 def _resolve(target: str) -> Any:
@@ -64,6 +96,7 @@ def _track_run(args: argparse.Namespace) -> int:
     from rtloop.agv.lfsr import parse_taps
     from rtloop.agv.manifest import write_manifest
 
+    writable_dir(args.out)
     lengths = [args.length_m] if args.length_m is not None else list(args.segments_m)
     poly = args.poly if args.poly in ("table", "best") else parse_taps(args.poly)
     style = ArtworkStyle(tile_length_m=args.tile_length_m)
@@ -98,6 +131,8 @@ def _decode_run(args: argparse.Namespace) -> int:
     from rtloop.agv.manifest import load_manifest
     from rtloop.agv.samples import choose_direction, format_rows, parse_samples
 
+    if args.out is not None:
+        writable_file(args.out)
     track = load_manifest(args.manifest)
     k = args.look_ahead
     if k is None:

@@ -9,11 +9,17 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 from pathlib import Path
+from types import FrameType
 from typing import TYPE_CHECKING, Any
 
+from rtloop.tools.numbers import Number, integer, non_negative, positive
+
 if TYPE_CHECKING:
+    from rtloop.agv.navigator import NavEvent
+    from rtloop.firmware_sim.agv_mission import MissionResult
     from rtloop.hal.agv_mission import WorldOptions
 
 HELP = "run an AGV mission to D (in-process simulation or through a HAL URL)"
@@ -23,19 +29,34 @@ EXAMPLES = """examples:
       --hal "sim://agv?track=out/track/track.json&obstacles=4&seed=2" --out out/agv_hal
   rtloop agv drive --track out/track/track.json --keyboard stdin     # type: D 8, P?, STOP
 
-Writes DIR/result.json and DIR/trajectory.png; prints each state change with the position."""
+Writes DIR/result.json and DIR/trajectory.png; prints each state change with the position.
+A mission that cannot work is refused before it starts (docs/agv-vehicle.md, "What a
+mission refuses"): a start, destination or obstacle off the track, an obstacle too close
+ahead to detect, brake and swerve, obstacles closer than a detour, D behind an obstacle.
+Every mission that starts writes DIR/result.json, whatever ends it, with "stop_reason"
+(arrived, aborted: <navigator>, collided, stale heads, watchdog, link lost: <fault>, time
+limit, interrupted: SIGINT|SIGTERM), which is also the last line printed.
+
+exit codes: 0 arrived (or stopped by the operator), 1 fault, collision or aborted mission,
+2 usage error or a mission refused before it started (nothing written), 130 SIGINT,
+143 SIGTERM."""
+
+EXIT_ARRIVED, EXIT_FAILED, EXIT_SIGINT, EXIT_SIGTERM = 0, 1, 130, 143
 
 
 # The world options' defaults (those of sim://agv too); None on the command line = not given,
 # so that a value given both here and in a sim://agv URL can be checked against it.
 DEFAULTS = {"seed": 0, "start_m": 0.3, "wheel_error_pct": 1.5, "wheelbase_error_pct": 2.0,
             "slip_std": 0.005}
+# the ranges sim://agv takes (hal/sim_agv.py): the same mission either way
+PCT = Number("P", "%", -10.0, 10.0)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--track", type=Path, required=True, help="track.json from `agv track`")
-    p.add_argument("--destination-m", type=float, default=None, help="destination D, m")
-    p.add_argument("--obstacle-at-m", type=float, action="append", default=[],
+    p.add_argument("--destination-m", type=non_negative("D", "m"), default=None,
+                   help="destination D, m")
+    p.add_argument("--obstacle-at-m", type=non_negative("X", "m"), action="append", default=[],
                    help="an obstacle on the path at this arc length, m (repeatable)")
     p.add_argument("--hal", default=None,
                    help="run through this HAL backend URL: sim://agv (the options above fill "
@@ -45,22 +66,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="with --hal: loop on the wall clock, for a device running in real time "
                         "(rtloop firmware --plant agv without --lockstep; add "
                         "cycle_deadline_ms=12 to a CAN URL)")
-    p.add_argument("--seed", type=int, default=None,
+    p.add_argument("--seed", type=integer("N", "seed", 0, 2**63 - 1), default=None,
                    help=f"noise and slip seed (default {DEFAULTS['seed']})")
     p.add_argument("--out", type=Path, default=Path("agv_drive_out"), help="output directory")
     p.add_argument("--shape", default=None, help="path shape (default line, or stadium loop)")
-    p.add_argument("--start-m", type=float, default=None,
+    p.add_argument("--start-m", type=non_negative("S", "m"), default=None,
                    help=f"start arc length, m (default {DEFAULTS['start_m']})")
-    p.add_argument("--wheel-error-pct", type=float, default=None,
+    p.add_argument("--wheel-error-pct", type=PCT, default=None,
                    help="left wheel +P%%, right wheel -P%% diameter error (default "
                         f"{DEFAULTS['wheel_error_pct']})")
-    p.add_argument("--wheelbase-error-pct", type=float, default=None,
+    p.add_argument("--wheelbase-error-pct", type=PCT, default=None,
                    help=f"true wheelbase error, %% (default {DEFAULTS['wheelbase_error_pct']})")
-    p.add_argument("--slip-std", type=float, default=None,
+    p.add_argument("--slip-std", type=non_negative("S", "", 0.2), default=None,
                    help=f"random slip per step (default {DEFAULTS['slip_std']})")
     p.add_argument("--keyboard", default=None,
                    help="serve the console protocol on 'stdin' or a serial port/pty path")
-    p.add_argument("--max-time-s", type=float, default=300.0, help="mission time limit, s")
+    p.add_argument("--max-time-s", type=positive("S", "s", 1e6), default=300.0,
+                   help="mission time limit, s")
 
 
 def _world(args: argparse.Namespace) -> WorldOptions:
@@ -79,10 +101,11 @@ def _given(args: argparse.Namespace, name: str) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     from rtloop.agv.manifest import load_manifest
-    from rtloop.firmware_sim.agv_mission import Mission, MissionSpec
+    from rtloop.firmware_sim.agv_mission import MissionSpec
     from rtloop.firmware_sim.agv_vehicle import OdometryErrors
-    from rtloop.tools.agv_figure import trajectory_figure
+    from rtloop.tools.agv import writable_dir
 
+    # everything that can be refused is refused here, before any work
     url = note = None
     if args.hal is not None:        # whose world it is, settled before any I/O
         if args.keyboard is not None:
@@ -91,6 +114,9 @@ def run(args: argparse.Namespace) -> int:
         from rtloop.hal.agv_mission import mission_url
 
         url, note = mission_url(args.hal, _world(args))
+    if args.destination_m is None and args.keyboard is None:
+        raise ValueError("--destination-m is required unless --keyboard is given")
+    writable_dir(args.out)
     track = load_manifest(args.track)
     e = _given(args, "wheel_error_pct") / 100
     errors = OdometryErrors(1 + e, 1 - e, 1 + _given(args, "wheelbase_error_pct") / 100,
@@ -98,43 +124,88 @@ def run(args: argparse.Namespace) -> int:
     spec = MissionSpec(track, None, tuple(args.obstacle_at_m), shape=args.shape,
                        start_s_m=_given(args, "start_m"), errors=errors,
                        seed=_given(args, "seed"), max_time_s=args.max_time_s)
+    spec.check(args.destination_m)
+    spec.path()                                     # a bad shape fails here too
     if url is not None:
         from rtloop.hal.agv_mission import run_through_hal
 
         if note is not None:
             print(note, file=sys.stderr)
-        mission_result, guide = run_through_hal(url, spec, args.destination_m,
-                                                paced=args.paced)
+        result, guide = run_through_hal(url, spec, args.destination_m, paced=args.paced,
+                                        on_event=_print_event)
     else:
-        mission = Mission(spec)
-        if args.destination_m is not None:
-            mission.nav.set_destination(args.destination_m)
-        hook = _keyboard(args.keyboard, mission)
-        printed = [0]
+        result, guide = _in_process(args, spec)
+    return _report(args.out, result, guide)
 
-        def on_step(m: Mission) -> None:
-            if hook is not None:
-                hook()
-            for ev in m.nav.events[printed[0]:]:
-                pos = "-" if ev.position_m is None else f"{ev.position_m:.4f}"
-                print(f"t={ev.stamp_s:7.2f} s  {ev.state:8s} P={pos:>8s}  {ev.note}")
-            printed[0] = len(m.nav.events)
 
-        if args.destination_m is None and hook is None:
-            raise ValueError("--destination-m is required unless --keyboard is given")
-        mission_result = mission.run(on_step)
-        guide = mission.world.path
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "result.json").write_text(json.dumps(mission_result.to_json(), indent=1) + "\n")
-    trajectory_figure(args.out / "trajectory.png", guide, mission_result)
-    r = mission_result
+def _print_event(ev: NavEvent) -> None:
+    pos = "-" if ev.position_m is None else f"{ev.position_m:.4f}"
+    print(f"t={ev.stamp_s:7.2f} s  {ev.state:8s} P={pos:>8s}  {ev.note}", flush=True)
+
+
+def _in_process(args: argparse.Namespace, spec: Any) -> tuple[MissionResult, Any]:
+    """The mission in this process; SIGTERM ends it like Ctrl-C, with the result so far."""
+    from rtloop.firmware_sim.agv_mission import Mission
+
+    mission = Mission(spec)
+    if args.destination_m is not None:
+        mission.nav.set_destination(args.destination_m)
+    hook = _keyboard(args.keyboard, mission)
+    printed = [0]
+
+    def on_step(m: Mission) -> None:
+        if hook is not None:
+            hook()
+        for ev in m.nav.events[printed[0]:]:
+            _print_event(ev)
+        printed[0] = len(m.nav.events)
+
+    caught: list[int] = []
+
+    def on_term(signum: int, _frame: FrameType | None) -> None:
+        caught.append(signum)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_term)
+    try:
+        result = mission.run(on_step)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    if result.stop_reason == "interrupted":
+        result.stop_reason = f"interrupted: {'SIGTERM' if caught else 'SIGINT'}"
+    return result, mission.world.path
+
+
+def _report(out: Path, r: MissionResult, guide: Any) -> int:
+    """Write DIR/result.json (always) and the figure, print the summary, the collision and
+    the stop reason (last line), and return the exit code."""
+    from rtloop.tools.agv_figure import trajectory_figure
+
+    (out / "result.json").write_text(json.dumps(r.to_json(), indent=1) + "\n")
+    try:
+        trajectory_figure(out / "trajectory.png", guide, r)
+    except (OSError, ValueError) as exc:    # the result is written: say so, and go on
+        print(f"trajectory figure not written: {exc}", file=sys.stderr)
     truth = ("not scored: the plant's truth is in the firmware process"
              if r.wrong_lock_events is None else f"wrong locks {r.wrong_lock_events}")
-    print(f"destination {r.destination_m} m, true {r.final_true_position_m:.4f} m, reported "
-          f"{r.final_reported_position_m}, stopped={r.stopped}, {truth} -> {args.out}")
+    true_s = ("unknown" if r.final_true_position_m != r.final_true_position_m
+              else f"{r.final_true_position_m:.4f} m")
+    print(f"destination {r.destination_m} m, true {true_s}, reported "
+          f"{r.final_reported_position_m}, stopped={r.stopped}, {truth} -> {out}")
     if r.message:
         print(f"navigator: {r.message}", file=sys.stderr)
-    return 0 if r.stopped and not r.collided else 1
+    print(r.summary_line(), file=sys.stdout if r.stop_reason == "arrived" else sys.stderr,
+          flush=True)
+    return exit_code(r.stop_reason)
+
+
+def exit_code(stop_reason: str) -> int:
+    """The documented exit code of a mission that ran (see the module's EXAMPLES)."""
+    if stop_reason in ("arrived", "stopped by the operator"):
+        return EXIT_ARRIVED
+    if stop_reason.startswith("interrupted"):
+        return EXIT_SIGTERM if "SIGTERM" in stop_reason else EXIT_SIGINT
+    return EXIT_FAILED
 
 
 def _keyboard(where: str | None, mission: object):  # type: ignore[no-untyped-def]

@@ -72,10 +72,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--track", metavar="MANIFEST", help="agv: track.json from `rtloop agv track`")
     p.add_argument("--obstacles", metavar="M,M...", default="",
                    help="agv: obstacles on the path at these arc lengths, m")
-    p.add_argument("--obstacle-at-m", type=float, action="append", default=[], metavar="M",
+    p.add_argument("--obstacle-at-m", type=non_negative("M", "m"), action="append", default=[],
+                   metavar="M",
                    help="agv: an obstacle on the path at this arc length, m (repeatable; as "
                         "`rtloop agv drive`; adds to --obstacles)")
-    p.add_argument("--seed", type=int, default=0, metavar="N", help="agv: noise and slip seed")
+    p.add_argument("--seed", type=integer("N", "seed", 0, 2**63 - 1), default=0, metavar="N",
+                   help="agv: noise and slip seed")
     p.add_argument("--shape", help="agv: path shape line|bend|stadium (default by the track)")
     p.add_argument("--config", help="TOML configuration (default: the paper's arm)")
     p.add_argument("--scenario", choices=[s.name for s in SCENARIOS],
@@ -145,7 +147,12 @@ def _agv(args: argparse.Namespace) -> tuple[Callable[[FramePort], FirmwareNode],
         obstacles = tuple(float(v) for v in args.obstacles.split(",") if v.strip())
     except ValueError:
         raise ValueError(f"--obstacles {args.obstacles!r}: expected metres like 3.5,7") from None
+    if not all(math.isfinite(v) and v >= 0 for v in obstacles):
+        raise ValueError(f"--obstacles {args.obstacles!r}: expected metres like 3.5,7, each a "
+                         "finite arc length >= 0")
     obstacles += tuple(args.obstacle_at_m)
+    # MissionSpec refuses a world that cannot work (agv.feasibility): an obstacle off the
+    # track or too close ahead of the start, two closer than a detour, ...
     spec = agv_spec(args.track, obstacles_m=obstacles, seed=args.seed, shape=args.shape)
     spec.path()                                     # a bad shape fails here, before any I/O
     node = _node_settings(args, AGV_PERIOD_S * 1e3)
