@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from urllib.parse import urlencode
 
@@ -35,13 +35,14 @@ from rtloop.firmware_sim.agv_mission import (
     wrong_lock,
 )
 from rtloop.firmware_sim.agv_plant import AgvPlant
+from rtloop.firmware_sim.agv_vehicle import OdometryErrors
 from rtloop.hal.agv_adapter import AgvAdapter, NavigatorController
 from rtloop.hal.backend import Backend
 from rtloop.hal.clock import Clock, PacedClock, SteppedClock
 from rtloop.hal.errors import HalConfigError, HalConnectionError, HalTimeoutError
 from rtloop.hal.loop import ControlLoop, LoopResult, LoopSettings, Outcome, StopFlag
 from rtloop.hal.session import stop_on_signals
-from rtloop.hal.sim_agv import AgvSimBackend
+from rtloop.hal.sim_agv import AgvSimBackend, AgvSimSettings
 from rtloop.hal.url import ParsedUrl, open_backend, split_url
 
 AGV_URLS = ("sim://agv?track=MANIFEST[&...] (the simulated AGV in this process) or a CAN URL "
@@ -187,7 +188,7 @@ def loop_stop_reason(result: LoopResult) -> str | None:
     end gone, a time-out, an OS error under python-can) ``link lost``; the time limit
     ``time limit``. Each with the loop's message after a colon.
     """
-    o, msg = result.outcome, result.message
+    o, msg = result.outcome, result.message.removeprefix("fault: ")
     if o in (Outcome.SIGINT, Outcome.SIGTERM):
         return f"interrupted: {o.name}"
     if o is Outcome.STALE:
@@ -231,11 +232,10 @@ def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None,
     clock: Clock = PacedClock() if paced else SteppedClock()
     backend = open_agv_backend(url, clock)
     sim = backend if isinstance(backend, AgvSimBackend) else None
-    if sim is not None:
-        sim.spec.check(destination_m)               # the world's obstacles are the URL's
-    track = sim.spec.track if sim is not None else spec.track
-    path = sim.spec.path() if sim is not None else spec.path()
-    nav = Navigator(track, path, spec.vehicle, spec.settings)
+    world = spec if sim is None else sim_world(sim.settings, spec)
+    world.check(destination_m)
+    path = world.path()
+    nav = Navigator(world.track, path, spec.vehicle, spec.settings)
     if destination_m is not None:
         nav.set_destination(destination_m)
     stop = StopFlag()
@@ -262,6 +262,18 @@ def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None,
                 if ended is None:
                     ended = f"link lost: close: {type(exc).__name__}: {exc}"
     return _result(nav, plant[0], wrong[0], ended), path
+
+
+def sim_world(settings: AgvSimSettings, spec: MissionSpec) -> MissionSpec:
+    """The world of a sim://agv URL (what ``AgvSimBackend`` builds when configured) on the
+    vehicle and navigator of ``spec``; raises ValueError if it cannot work (agv.feasibility),
+    so a mission is refused before the backend is configured."""
+    e = settings.wheel_error_pct / 100
+    errors = OdometryErrors(1 + e, 1 - e, 1 + settings.wheelbase_error_pct / 100,
+                            settings.slip_std)
+    return replace(spec, track=load_manifest(settings.track),
+                   obstacles_at_m=tuple(settings.obstacles_m), shape=settings.shape,
+                   start_s_m=settings.start_m, errors=errors, seed=settings.seed)
 
 
 def _controller(nav: Navigator, stop: StopFlag, plant: AgvPlant | None, wrong: list[int],

@@ -75,9 +75,15 @@ def test_bad_destinations_are_refused_with_a_clear_message(d_m: float, message: 
 
 
 def test_destination_just_behind_an_obstacle_is_refused_as_unreachable() -> None:
-    m, r = run(MissionSpec(open_track(), 4.1, obstacles_at_m=(4.0,), seed=1))
+    with pytest.raises(ValueError, match="D=4.1 m is unreachable: the obstacle at 4 m"):
+        MissionSpec(open_track(), 4.1, obstacles_at_m=(4.0,), seed=1)   # up front
+    # ... and by the navigator on the way, should D reach it unchecked (the keyboard's)
+    m = Mission(MissionSpec(open_track(), None, obstacles_at_m=(4.0,), seed=1))
+    m.nav.set_destination(4.1)
+    r = m.run().to_json()
     assert "unreachable" in str(r["message"])
     assert r["collided"] is False
+    assert str(r["stop_reason"]).startswith("aborted: destination D=4.1 m is unreachable")
 
 
 def test_obstacle_detour_recovers_the_absolute_position() -> None:

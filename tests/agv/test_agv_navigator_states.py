@@ -102,7 +102,8 @@ def _avoid_while_acquiring() -> set[tuple[NavState, NavState]]:
 
 
 def _unreachable() -> set[tuple[NavState, NavState]]:
-    m = mission(2.1, obstacles_at_m=(2.0,), seed=1)
+    m = mission(None, obstacles_at_m=(2.0,), seed=1)   # MissionSpec would refuse D up front
+    m.nav.set_destination(2.1)
     r = m.run()
     assert "unreachable" in r.message
     return pairs(m.nav)
