@@ -60,7 +60,12 @@ def writable_file(path: Path, option: str = "--out") -> Path:
     writable. Raises ValueError naming the option."""
     if path.is_dir():
         raise ValueError(f"{option} {path}: is a directory; expected a file name")
-    writable_dir(path.parent if str(path.parent) else Path("."), option)
+    parent = path.parent if str(path.parent) else Path(".")
+    try:
+        writable_dir(parent, option)
+    except ValueError as exc:
+        raise ValueError(f"{option} {path}: its directory {str(exc).removeprefix(f'{option} ')}"
+                         ) from None
     if path.exists() and not os.access(path, os.W_OK):
         raise ValueError(f"{option} {path}: the file exists and is not writable")
     return path
