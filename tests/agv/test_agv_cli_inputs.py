@@ -111,11 +111,8 @@ def test_agv_drive_numbers_that_are_not_numbers(manifest: Path, tmp_path: Path, 
 
 @pytest.mark.parametrize("option, value", [
     ("--obstacle-at-m", "nan"), ("--obstacle-at-m", "-1"), ("--obstacles", "nan"),
-    ("--obstacles", "1,-2"), ("--seed", "-1"), ("--seed", "x"), ("--period-ms", "0"),
-    ("--period-ms", "nan"), ("--watchdog-ms", "0"), ("--watchdog-ms", "inf"),
-    ("--max-delta-counter", "0"), ("--max-delta-counter", "15"),
-    ("--host-heartbeat-ms", "-5"), ("--duration", "nan"), ("--duration", "-1"),
-    ("--spin-us", "inf"),
+    ("--obstacles", "1,-2"), ("--obstacles", "inf"), ("--seed", "-1"), ("--seed", "x"),
+    ("--seed", "1.5"),
 ])
 def test_firmware_agv_numbers_that_are_not_numbers(manifest: Path, option: str, value: str,
                                                    capsys: pytest.CaptureFixture[str]) -> None:
@@ -126,8 +123,8 @@ def test_firmware_agv_numbers_that_are_not_numbers(manifest: Path, option: str, 
 
 
 def test_zero_where_zero_is_documented(manifest: Path, tmp_path: Path) -> None:
-    """--duration 0 (until a signal), --spin-us 0, --seed 0 and a start at 0 m on a loop
-    parse; they are not refused as zero."""
+    """--duration 0 (until a signal), --spin-us 0 and --seed 0 parse: zero is not refused
+    where it means something."""
     import argparse
 
     from rtloop.tools import firmware

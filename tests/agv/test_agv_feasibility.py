@@ -118,7 +118,8 @@ def test_a_collision_stops_the_mission_and_says_where_and_when() -> None:
     m.nav._obstacle = lambda x: False          # type: ignore[method-assign]  # sensor blind
     r = m.run()
     assert r.collided and r.stop_reason == "collided" and r.collision is not None
-    assert 3.0 - 0.45 < r.collision["s_m"] < 3.0 and r.duration_s == pytest.approx(r.collision["t_s"])
+    assert 3.0 - 0.45 < r.collision["s_m"] < 3.0
+    assert r.duration_s == pytest.approx(r.collision["t_s"])
     assert r.summary_line().startswith("stop_reason: collided at t=")
     assert json.loads(json.dumps(r.to_json()))["collision"] == r.collision
 

@@ -159,3 +159,21 @@ def test_sigterm_to_the_host_mid_mission_is_rc_143_with_result(manifest: Path,
     result = json.loads((tmp_path / "o" / "result.json").read_text())
     assert result["stop_reason"] == "interrupted: SIGTERM"
     assert err_lines[-1].strip() == "stop_reason: interrupted: SIGTERM"
+
+
+@pytest.mark.parametrize("sig, code, name", [(signal.SIGTERM, 143, "SIGTERM"),
+                                             (signal.SIGINT, 130, "SIGINT")])
+def test_a_signal_to_the_in_process_mission_keeps_its_result(
+        manifest: Path, tmp_path: Path, sig: signal.Signals, code: int, name: str) -> None:
+    proc = subprocess.Popen([*CLI, "agv", "drive", "--track", str(manifest), "--destination-m",
+                             "11", "--out", str(tmp_path / "o")], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=ENV)
+    out, err = Lines(proc.stdout), Lines(proc.stderr)
+    out.wait_for("FOLLOW")
+    proc.send_signal(sig)
+    rc, _, err_lines = ended(proc, out, err)
+    assert rc == code, err_lines
+    assert "Traceback" not in "".join(err_lines)
+    result = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert result["stop_reason"] == f"interrupted: {name}"
+    assert err_lines[-1].strip() == f"stop_reason: interrupted: {name}"
