@@ -98,7 +98,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--watchdog-ms", type=positive("MS", "ms", 600_000.0), metavar="MS",
                    help=f"command watchdog (default 5, agv {AGV_WATCHDOG_PERIODS} periods, "
                    f"lockstep {LOCKSTEP_WATCHDOG_S * 1e3:g})")
-    p.add_argument("--max-delta-counter", type=int, default=2, metavar="N",
+    p.add_argument("--max-delta-counter", type=integer("N", "counter steps", 1, 14), default=2,
+                   metavar="N",
                    help="largest command counter step still fresh (default 2)")
     p.add_argument("--host-heartbeat-ms", type=positive("MS", "ms", 600_000.0), metavar="MS",
                    help="latch HOST_HEARTBEAT_LOST after this long without one (default off)")
