@@ -13,11 +13,17 @@ The drive turns a surface speed into a shaft speed with the *nominal* wheel radi
 the spec's diameter factors. Outside ACTIVE (and from the watchdog deadline on) the wheel
 set points are zero: the base decelerates at its acceleration limit and stays stopped.
 The plant is stepped in substeps of at most ``SUBSTEP_S`` (the heads' sampling rate).
+
+``truth`` (optional) is called with the step count and the plant each time the cyclic
+frames of a new physics step are built (in lockstep: what the host reads as that cycle's
+sample). It lets a scorer in another process (``rtloop firmware --truth-out``) compare the
+host's navigator against the plant's truth; the controller never sees it.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 from rtloop.firmware_sim.agv_mission import MissionSpec
 from rtloop.firmware_sim.agv_plant import AgvPlant
@@ -41,6 +47,9 @@ from rtloop.hal.wire import (
 SUBSTEP_S = 0.0025
 _RANGE_MAX_M = frame_spec("RANGE_SENSOR").signal("Distance").maximum
 
+#: ``truth(steps, plant)``: the plant as the host's sample of physics step ``steps`` sees it.
+TruthSink = Callable[[int, AgvPlant], None]
+
 
 def build_plant(spec: MissionSpec) -> AgvPlant:
     """World (path, tracks, obstacles) and plant of ``spec``, as ``agv_mission.Mission``."""
@@ -59,9 +68,11 @@ class AgvDevice(DriveDevice):
     rx_ids = frozenset({WHEEL_CMD_ID, CONTROL_ID, HOST_HEARTBEAT_ID})
 
     def __init__(self, spec: MissionSpec, drive: DriveSettings, period_s: float,
-                 start_s: float, speed_limit_m_s: tuple[float, float] | None = None) -> None:
+                 start_s: float, speed_limit_m_s: tuple[float, float] | None = None,
+                 truth: TruthSink | None = None) -> None:
         """``speed_limit_m_s``: the wheel drive's clamp |v| <= limit per wheel (left, right),
-        m/s; default the vehicle's ``max_wheel_speed_m_s`` for both."""
+        m/s; default the vehicle's ``max_wheel_speed_m_s`` for both. ``truth``: see the
+        module doc (None = not recorded)."""
         if not (math.isfinite(period_s) and period_s > 0.0):
             raise ValueError(f"period_s = {period_s!r}: expected a period > 0 s")
         self.spec = spec
@@ -72,6 +83,8 @@ class AgvDevice(DriveDevice):
         self.plant = build_plant(spec)
         self._tx = TxCounters()
         self.steps = 0
+        self._truth = truth
+        self._truth_step = -1          # the last step handed to truth (states can repeat)
 
     def step(self, dt_s: float, now_s: float) -> None:
         base = self.plant.base
@@ -82,6 +95,9 @@ class AgvDevice(DriveDevice):
 
     def cyclic_frames(self) -> list[Frame]:
         sample = self.plant.sense()
+        if self._truth is not None and self.steps != self._truth_step:
+            self._truth(self.steps, self.plant)
+            self._truth_step = self.steps
         left, right = self.plant.base.encoder_ticks()
         rng = sample.range_m
         distance = min(rng, _RANGE_MAX_M) if rng >= 0.0 else None  # NaN: no reading

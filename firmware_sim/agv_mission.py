@@ -10,7 +10,7 @@ for the hysteresis delay of the sync level).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -118,10 +118,17 @@ class MissionResult:
         return f"stop_reason: {self.stop_reason}"
 
 
+def lock_is_wrong(state: DecoderState, position: int | None,
+                  true_cells: Sequence[int]) -> bool:
+    """The wrong-lock rule (module doc): LOCKED on a cell that is not one of ``true_cells``,
+    the last two mid-cell edges the sync head truly crossed. One rule for every scorer: the
+    in-process missions and the two-process vcan check (tests/vcan/check_agv_loop.py)."""
+    return state is DecoderState.LOCKED and position not in true_cells
+
+
 def wrong_lock(nav: Navigator, plant: AgvPlant) -> bool:
     st = nav.pos.status
-    truth = plant.true_edge_cells[nav.pos.sync_head]
-    return st.state is DecoderState.LOCKED and st.position not in truth
+    return lock_is_wrong(st.state, st.position, plant.true_edge_cells[nav.pos.sync_head])
 
 
 class Mission:

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterable
 from pathlib import Path
+from typing import TextIO
 
 from rtloop.control.config import Config, load_config
-from rtloop.firmware_sim.agv_device import AgvDevice
+from rtloop.firmware_sim.agv_device import AgvDevice, TruthSink
+from rtloop.firmware_sim.agv_plant import AgvPlant
 from rtloop.firmware_sim.agv_mission import MissionSpec
 from rtloop.firmware_sim.arm_device import ArmDevice, ArmSettings
 from rtloop.firmware_sim.device import FramePort
@@ -61,9 +64,44 @@ def agv_spec(track: str | Path, *, obstacles_m: tuple[float, ...] = (), seed: in
                        start_s_m=start_m, errors=errors, seed=seed)
 
 
+TRUTH_FORMAT = "rtloop-agv-truth/1"
+
+
+class TruthLog:
+    """The AGV plant's truth as JSON lines, one per physics step (``rtloop firmware
+    --truth-out``), so that a scorer in another process can score the host's navigator.
+
+    First line, the header: ``{"format": TRUTH_FORMAT, "q_m", "counts_per_rev", "period_s",
+    "lockstep"}``.
+    Then per step: ``{"step": n, "t_s", "s_m": true arc length, "edge_cells": [[cell, cell],
+    ...] per head (the last two mid-cell edges its spot truly crossed, newest first: the
+    truth of ``agv_mission.lock_is_wrong``), "encoder_rad": [left, right] as the encoders
+    report them}``. In lockstep, line n is the plant the host's cycle n samples; the
+    encoder angles let a scorer check that pairing against the host's own record.
+    """
+
+    def __init__(self, stream: TextIO, spec: MissionSpec, node: NodeSettings) -> None:
+        self.stream = stream
+        self.lines = 0
+        self._write({"format": TRUTH_FORMAT, "q_m": spec.track.q_m,
+                     "counts_per_rev": spec.vehicle.encoder_counts_per_rev,
+                     "period_s": node.period_s, "lockstep": node.lockstep})
+
+    def _write(self, record: dict[str, object]) -> None:
+        self.stream.write(json.dumps(record, separators=(",", ":")) + "\n")
+
+    def __call__(self, steps: int, plant: AgvPlant) -> None:
+        left, right = plant.base.encoder_rad()
+        self._write({"step": steps, "t_s": round(plant.t_s, 9), "s_m": plant.true_s_m(),
+                     "edge_cells": [list(c) for c in plant.true_edge_cells],
+                     "encoder_rad": [left, right]})
+        self.lines += 1
+
+
 def agv_node(port: FramePort, spec: MissionSpec, *, drive: DriveSettings | None = None,
              node: NodeSettings = NodeSettings(period_s=AGV_PERIOD_S),
-             faults: Iterable[FaultSpec] = ()) -> FirmwareNode:
+             faults: Iterable[FaultSpec] = (), truth: TruthSink | None = None
+             ) -> FirmwareNode:
     """A node playing the AGV base (``AgvDevice``) behind ``port``.
 
     Args:
@@ -73,6 +111,7 @@ def agv_node(port: FramePort, spec: MissionSpec, *, drive: DriveSettings | None 
         node: loop settings; lockstep steps ``period_s`` (the host's control period) per
             fresh WHEEL_CMD.
         faults: fault injection.
+        truth: called with the plant at every new physics step (``TruthLog``); None = off.
     """
     if drive is None:
         drive = DriveSettings(watchdog_s=LOCKSTEP_WATCHDOG_S if node.lockstep
@@ -80,7 +119,7 @@ def agv_node(port: FramePort, spec: MissionSpec, *, drive: DriveSettings | None 
     settings = drive
 
     def make(start_s: float) -> AgvDevice:
-        return AgvDevice(spec, settings, node.period_s, start_s)
+        return AgvDevice(spec, settings, node.period_s, start_s, truth=truth)
 
     return FirmwareNode(make, port, node, faults)
 

@@ -210,6 +210,7 @@ MISSION_FINISHED = "mission finished"
 def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None,
                     truth: AgvPlant | None = None, paced: bool = False,
                     on_event: Callable[[NavEvent], None] | None = None,
+                    on_cycle: Callable[[Navigator, AgvInput], None] | None = None,
                     ) -> tuple[MissionResult, GuidePath]:
     """Open ``url``, run the mission through the fixed-rate loop and score it.
 
@@ -222,6 +223,8 @@ def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None,
     ``sim://agv``, or ``truth`` (a plant in this process behind another backend, e.g. the
     firmware node of a virtual:// bus); without either the true position is NaN and no
     wrong lock is counted. A collision seen in that truth ends the mission.
+    ``on_cycle(nav, input)`` is called after every navigator step (e.g. to record the
+    decoder per cycle for a scorer in the firmware's process: ``agv drive --cycles-out``).
 
     Raises ValueError (HalConfigError) before any I/O: a URL that is no AGV's, or (sim://agv)
     a mission in its world that cannot work (agv.feasibility). Every fault after that, in
@@ -251,7 +254,7 @@ def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None,
         else:
             if sim is not None:
                 plant[0] = sim.plant
-            ctrl = _controller(nav, stop, plant[0], wrong, on_event)
+            ctrl = _controller(nav, stop, plant[0], wrong, on_event, on_cycle)
             loop = ControlLoop(backend, ctrl, AgvAdapter(), clock,
                                LoopSettings(spec.period_s, spec.max_time_s), stop=stop)
             ended = loop_stop_reason(loop.run())
@@ -277,7 +280,9 @@ def sim_world(settings: AgvSimSettings, spec: MissionSpec) -> MissionSpec:
 
 
 def _controller(nav: Navigator, stop: StopFlag, plant: AgvPlant | None, wrong: list[int],
-                on_event: Callable[[NavEvent], None] | None) -> NavigatorController:
+                on_event: Callable[[NavEvent], None] | None,
+                on_cycle: Callable[[Navigator, AgvInput], None] | None = None
+                ) -> NavigatorController:
     """The navigator as the loop's controller, scored against ``plant`` when there is one,
     reporting each new event, and stopping the loop at a collision."""
     ctrl = NavigatorController(nav, stop)
@@ -290,6 +295,8 @@ def _controller(nav: Navigator, stop: StopFlag, plant: AgvPlant | None, wrong: l
             for ev in state.events[seen[0]:]:
                 on_event(ev)
             seen[0] = len(state.events)
+        if on_cycle is not None:
+            on_cycle(state, x)
         if plant is not None:
             wrong[0] += wrong_lock(state, plant)
             if plant.collided:

@@ -3,6 +3,7 @@
   rtloop agv drive --track MANIFEST --destination-m D [--obstacle-at-m X ...]
                    [--hal URL [--paced]] [--seed N] [--out DIR] [--shape line|bend|stadium]
                    [--wheel-error-pct P] [--wheelbase-error-pct P] [--keyboard stdin|PORT]
+                   [--cycles-out FILE]
 """
 
 from __future__ import annotations
@@ -13,12 +14,12 @@ import signal
 import sys
 from pathlib import Path
 from types import FrameType
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TextIO
 
 from rtloop.tools.numbers import Number, integer, non_negative, positive
 
 if TYPE_CHECKING:
-    from rtloop.agv.navigator import NavEvent
+    from rtloop.agv.navigator import AgvInput, NavEvent, Navigator
     from rtloop.firmware_sim.agv_mission import MissionResult
     from rtloop.hal.agv_mission import WorldOptions
 
@@ -28,6 +29,8 @@ EXAMPLES = """examples:
   rtloop agv drive --track out/track/track.json --destination-m 8 \\
       --hal "sim://agv?track=out/track/track.json&obstacles=4&seed=2" --out out/agv_hal
   rtloop agv drive --track out/track/track.json --keyboard stdin     # type: D 8, P?, STOP
+  rtloop agv drive --track out/track/track.json --destination-m 5 \\
+      --hal "socketcan://vcan0?plant=agv" --cycles-out out/agv.cycles.jsonl --out out/agv_can
 
 Writes DIR/result.json and DIR/trajectory.png; prints each state change with the position.
 A mission that cannot work is refused before it starts (docs/agv-vehicle.md, "What a
@@ -37,11 +40,17 @@ Every mission that starts writes DIR/result.json, whatever ends it, with "stop_r
 (arrived, aborted: <navigator>, collided, stale heads, watchdog, link lost: <fault>, time
 limit, interrupted: SIGINT|SIGTERM), which is also the last line printed.
 
+Over CAN the plant's truth is the firmware's: `rtloop firmware --plant agv --lockstep
+--truth-out T` and --cycles-out C give a scorer both sides, cycle by cycle
+(tests/vcan/check_agv_loop.py counts the wrong locks from them).
+
 exit codes: 0 arrived (or stopped by the operator), 1 fault, collision or aborted mission,
 2 usage error or a mission refused before it started (nothing written), 130 SIGINT,
 143 SIGTERM."""
 
 EXIT_ARRIVED, EXIT_FAILED, EXIT_SIGINT, EXIT_SIGTERM = 0, 1, 130, 143
+
+CYCLES_FORMAT = "rtloop-agv-cycles/1"
 
 
 # The world options' defaults (those of sim://agv too); None on the command line = not given,
@@ -83,6 +92,36 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="serve the console protocol on 'stdin' or a serial port/pty path")
     p.add_argument("--max-time-s", type=positive("S", "s", 1e6), default=300.0,
                    help="mission time limit, s")
+    p.add_argument("--cycles-out", type=Path, default=None, metavar="FILE",
+                   help="with --hal: write the navigator per control cycle as JSON lines "
+                        "(nav state, decoder state, locked cell, sync head, wheel angles), to "
+                        "score wrong locks against `rtloop firmware --truth-out` when the "
+                        "truth is in another process")
+
+
+class CycleLog:
+    """The navigator per control cycle as JSON lines (``--cycles-out``).
+
+    First line, the header: ``{"format": CYCLES_FORMAT, "url", "destination_m"}``. Then per
+    cycle, after the navigator's step: ``{"cycle": k, "stamp_s", "nav": NavState name,
+    "decoder": DecoderState name, "position": cell or null, "sync_head": head index,
+    "wheel_rad": [left, right] as measured}``.
+    """
+
+    def __init__(self, stream: TextIO, url: str, destination_m: float | None) -> None:
+        self.stream = stream
+        self.cycles = 0
+        self._write({"format": CYCLES_FORMAT, "url": url, "destination_m": destination_m})
+
+    def _write(self, record: dict[str, Any]) -> None:
+        self.stream.write(json.dumps(record, separators=(",", ":")) + "\n")
+
+    def __call__(self, nav: Navigator, x: AgvInput) -> None:
+        st = nav.pos.status
+        self._write({"cycle": self.cycles, "stamp_s": x.stamp_s, "nav": nav.state.name,
+                     "decoder": st.state.name, "position": st.position,
+                     "sync_head": nav.pos.sync_head, "wheel_rad": list(x.wheel_rad)})
+        self.cycles += 1
 
 
 def _world(args: argparse.Namespace) -> WorldOptions:
@@ -114,6 +153,10 @@ def run(args: argparse.Namespace) -> int:
         from rtloop.hal.agv_mission import mission_url
 
         url, note = mission_url(args.hal, _world(args))
+    elif args.cycles_out is not None:
+        raise ValueError(f"--cycles-out {args.cycles_out}: records the cycles of a --hal run; "
+                         "the in-process simulation scores itself (result.json "
+                         "wrong_lock_events): add --hal or drop --cycles-out")
     if args.destination_m is None and args.keyboard is None:
         raise ValueError("--destination-m is required unless --keyboard is given")
     writable_dir(args.out)
@@ -131,8 +174,15 @@ def run(args: argparse.Namespace) -> int:
 
         if note is not None:
             print(note, file=sys.stderr)
-        result, guide = run_through_hal(url, spec, args.destination_m, paced=args.paced,
-                                        on_event=_print_event)
+        cycles = (None if args.cycles_out is None
+                  else args.cycles_out.open("w", encoding="ascii"))
+        try:
+            result, guide = run_through_hal(
+                url, spec, args.destination_m, paced=args.paced, on_event=_print_event,
+                on_cycle=None if cycles is None else CycleLog(cycles, url, args.destination_m))
+        finally:
+            if cycles is not None:
+                cycles.close()
     else:
         result, guide = _in_process(args, spec)
     return _report(args.out, result, guide)

@@ -24,6 +24,8 @@ examples:
       --fault corrupt-crc:every=50 --fault drive-fault:after=10
   rtloop firmware --plant agv --track track.json --slcan-pty --lockstep --seed 3
   rtloop firmware --profile cia402 --slcan-pty --lockstep --scenario fig4
+  rtloop firmware --plant agv --track track.json --bus socketcan://vcan0 --lockstep \\
+      --obstacle-at-m 2 --truth-out out/agv.truth.jsonl       # score: tests/vcan/check_agv_loop.py
 """
 
 from __future__ import annotations
@@ -33,7 +35,9 @@ import math
 import signal
 import threading
 from collections.abc import Callable
+from pathlib import Path
 from types import FrameType
+from typing import TextIO
 
 from rtloop.control.casestudy import SCENARIOS
 from rtloop.control.config import load_config
@@ -41,6 +45,7 @@ from rtloop.firmware_sim.app import (
     AGV_PERIOD_S,
     AGV_WATCHDOG_PERIODS,
     LOCKSTEP_WATCHDOG_S,
+    TruthLog,
     agv_node,
     agv_spec,
     arm_node,
@@ -54,6 +59,8 @@ from rtloop.firmware_sim.node import FirmwareNode, NodeSettings
 from rtloop.hal.wire import ENCODER_COUNTS_PER_REV
 from rtloop.tools.numbers import Number, integer, non_negative, positive
 
+#: builds the node behind a port; the stream is --truth-out's (AGV only), None if not given
+NodeFactory = Callable[[FramePort, TextIO | None], FirmwareNode]
 HELP = "play the arm drive or the AGV base + plant as a CAN node (socketcan:// or SLCAN pty)"
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
@@ -79,6 +86,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=integer("N", "seed", 0, 2**63 - 1), default=0, metavar="N",
                    help="agv: noise and slip seed")
     p.add_argument("--shape", help="agv: path shape line|bend|stadium (default by the track)")
+    p.add_argument("--truth-out", type=Path, metavar="FILE",
+                   help="agv: write the plant's truth, one JSON line per physics step (true "
+                        "arc length, the cells each head truly crossed, encoder angles; "
+                        "firmware_sim.app.TruthLog), to score the host's navigator from "
+                        "another process (lockstep: line n = the host's cycle n)")
     p.add_argument("--config", help="TOML configuration (default: the paper's arm)")
     p.add_argument("--scenario", choices=[s.name for s in SCENARIOS],
                    help="case-study scenario: sets --payload-kg and --initial-error-mm")
@@ -133,7 +145,7 @@ def _node_settings(args: argparse.Namespace, default_period_ms: float) -> NodeSe
                         duration_s=args.duration or None, spin_s=args.spin_us / 1e6)
 
 
-def _agv(args: argparse.Namespace) -> tuple[Callable[[FramePort], FirmwareNode], str]:
+def _agv(args: argparse.Namespace) -> tuple[NodeFactory, str]:
     """Validate the AGV options; a node factory for the port and the start line."""
     for flag, value in (("--scenario", args.scenario), ("--payload-kg", args.payload_kg),
                         ("--initial-error-mm", args.initial_error_mm),
@@ -162,8 +174,12 @@ def _agv(args: argparse.Namespace) -> tuple[Callable[[FramePort], FirmwareNode],
     drive = _drive(args, watchdog_s)
     line = (f"firmware: AGV_DRIVE agv {args.track}, {_mode(node)}, watchdog "
             f"{watchdog_s * 1e3:g} ms")
-    return (lambda port: agv_node(port, spec, drive=drive, node=node,
-                                  faults=_faults(args))), line
+
+    def make(port: FramePort, truth: TextIO | None) -> FirmwareNode:
+        return agv_node(port, spec, drive=drive, node=node, faults=_faults(args),
+                        truth=None if truth is None else TruthLog(truth, spec, node))
+
+    return make, line
 
 
 def _drive(args: argparse.Namespace, watchdog_s: float,
@@ -199,11 +215,12 @@ def _settings(args: argparse.Namespace) -> tuple[ArmSettings, NodeSettings, Driv
     return arm, node, _drive(args, watchdog_s, (lim[0], lim[1], lim[2]))
 
 
-def _arm(args: argparse.Namespace) -> tuple[Callable[[FramePort], FirmwareNode], str]:
+def _arm(args: argparse.Namespace) -> tuple[NodeFactory, str]:
     """Validate the arm options; a node factory for the port and the start line."""
     for flag, value in (("--track", args.track), ("--shape", args.shape),
                         ("--obstacles", args.obstacles or None),
-                        ("--obstacle-at-m", args.obstacle_at_m or None)):
+                        ("--obstacle-at-m", args.obstacle_at_m or None),
+                        ("--truth-out", args.truth_out)):
         if value is not None:
             raise ValueError(f"{flag} is an AGV option: give it with --plant agv")
     arm, node_settings, drive = _settings(args)
@@ -211,8 +228,8 @@ def _arm(args: argparse.Namespace) -> tuple[Callable[[FramePort], FirmwareNode],
     config = load_config(args.config)
     line = (f"firmware: ARM_DRIVE {arm.plant}, {_mode(node_settings)}, watchdog "
             f"{drive.watchdog_s * 1e3:g} ms")
-    return (lambda port: arm_node(port, arm=arm, drive=drive, node=node_settings,
-                                  faults=faults, config=config)), line
+    return (lambda port, _truth: arm_node(port, arm=arm, drive=drive, node=node_settings,
+                                          faults=faults, config=config)), line
 
 
 def _open_port(args: argparse.Namespace) -> FramePort:
@@ -279,6 +296,17 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError("--node-ids is a cia402 option: give it with --profile cia402")
         make_node, line = _agv(args) if args.plant == "agv" else _arm(args)
     _faults(args)
+    # before the bus, so that an unwritable path fails before any frame is sent
+    truth = None if args.truth_out is None else args.truth_out.open("w", encoding="ascii")
+    try:
+        return _serve(args, make_node, line, truth)
+    finally:
+        if truth is not None:
+            truth.close()
+
+
+def _serve(args: argparse.Namespace, make_node: NodeFactory, line: str,
+           truth: TextIO | None) -> int:
     port = _open_port(args)
     stop = threading.Event()
     caught: list[int] = []
@@ -288,7 +316,7 @@ def run(args: argparse.Namespace) -> int:
         stop.set()
 
     previous = {s: signal.signal(s, on_signal) for s in EXIT_CODES}
-    node = make_node(port)
+    node = make_node(port, truth)
     try:
         print(f"{line}, faults: {', '.join(args.fault) or 'none'}", flush=True)
         node.run(stop)
@@ -301,4 +329,7 @@ def run(args: argparse.Namespace) -> int:
             if args.profile == "cia402":
                 from rtloop.firmware_sim.cia402.app import cia402_report as report
             print("\n".join(report(node, node.stats())), flush=True)
+            if truth is not None:
+                print(f"  truth: {getattr(node.device, 'steps', 0)} physics steps -> "
+                      f"{args.truth_out}", flush=True)
     return EXIT_CODES.get(signal.Signals(caught[0]), 1) if caught else 0
