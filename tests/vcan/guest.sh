@@ -116,6 +116,17 @@ step closed_loop bash tests/vcan/closed_loop.sh "$CHANNEL" "$OUT"
 step closed_loop_check "$PY" tests/vcan/check_closed_loop.py --dbc hal/wire/rtloop.dbc \
     --candump "$OUT/closed_loop.candump.log" --host-log "$OUT/closed_loop.host.log" \
     --run "$OUT/closed_loop.npz"
+# The AGV mission over socketcan://$CHANNEL as two processes (rtloop firmware --plant agv
+# --lockstep with the obstacle, rtloop agv drive --hal ...?plant=agv), vcan0 recorded; then every
+# frame is checked against the DBC and its E2E CRC, the stop at D within q/2 and the wrong locks
+# (firmware --truth-out against agv drive --cycles-out; docs/vcan.md).
+AGV_D=5 AGV_X=2
+step agv_loop bash tests/vcan/agv_loop.sh "$CHANNEL" "$OUT" "$AGV_D" "$AGV_X"
+step agv_loop_check "$PY" tests/vcan/check_agv_loop.py --dbc hal/wire/rtloop.dbc \
+    --destination-m "$AGV_D" --expect-detour --candump "$OUT/agv_loop.candump.log" \
+    --host-log "$OUT/agv_loop.host.log" --firmware-log "$OUT/agv_loop.firmware.log" \
+    --truth "$OUT/agv_loop.truth.jsonl" --cycles "$OUT/agv_loop.cycles.jsonl" \
+    --result "$OUT/agv_loop/result.json"
 # ---------------------------------------------------------------------------------------------
 
 ip -statistics link show "$CHANNEL"
