@@ -37,7 +37,7 @@ import threading
 from collections.abc import Callable
 from pathlib import Path
 from types import FrameType
-from typing import TextIO
+from typing import Protocol, TextIO
 
 from rtloop.control.casestudy import SCENARIOS
 from rtloop.control.config import load_config
@@ -59,8 +59,12 @@ from rtloop.firmware_sim.node import FirmwareNode, NodeSettings
 from rtloop.hal.wire import ENCODER_COUNTS_PER_REV
 from rtloop.tools.numbers import Number, integer, non_negative, positive
 
-#: builds the node behind a port; the stream is --truth-out's (AGV only), None if not given
-NodeFactory = Callable[[FramePort, TextIO | None], FirmwareNode]
+class NodeFactory(Protocol):
+    """Builds the node behind a port; ``truth`` is --truth-out's stream (AGV only)."""
+
+    def __call__(self, port: FramePort, truth: TextIO | None = None) -> FirmwareNode: ...
+
+
 HELP = "play the arm drive or the AGV base + plant as a CAN node (socketcan:// or SLCAN pty)"
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
@@ -175,7 +179,7 @@ def _agv(args: argparse.Namespace) -> tuple[NodeFactory, str]:
     line = (f"firmware: AGV_DRIVE agv {args.track}, {_mode(node)}, watchdog "
             f"{watchdog_s * 1e3:g} ms")
 
-    def make(port: FramePort, truth: TextIO | None) -> FirmwareNode:
+    def make(port: FramePort, truth: TextIO | None = None) -> FirmwareNode:
         return agv_node(port, spec, drive=drive, node=node, faults=_faults(args),
                         truth=None if truth is None else TruthLog(truth, spec, node))
 
@@ -228,8 +232,11 @@ def _arm(args: argparse.Namespace) -> tuple[NodeFactory, str]:
     config = load_config(args.config)
     line = (f"firmware: ARM_DRIVE {arm.plant}, {_mode(node_settings)}, watchdog "
             f"{drive.watchdog_s * 1e3:g} ms")
-    return (lambda port, _truth: arm_node(port, arm=arm, drive=drive, node=node_settings,
-                                          faults=faults, config=config)), line
+    def make(port: FramePort, truth: TextIO | None = None) -> FirmwareNode:
+        return arm_node(port, arm=arm, drive=drive, node=node_settings, faults=faults,
+                        config=config)
+
+    return make, line
 
 
 def _open_port(args: argparse.Namespace) -> FramePort:

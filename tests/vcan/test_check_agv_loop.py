@@ -28,6 +28,7 @@ from rtloop.firmware_sim.app import TruthLog, agv_node, agv_spec
 from rtloop.firmware_sim.bus import CanPort
 from rtloop.firmware_sim.node import NodeSettings, NodeThread
 from rtloop.hal.agv_mission import run_through_hal
+from rtloop.hal.wire import READING_HEADS_ID
 from rtloop.tools.agv_drive import CycleLog
 from rtloop.tools.cli import main
 from tests.hal.can_fixtures import firmware_slcan
@@ -105,12 +106,12 @@ def test_the_files_pair_cycle_with_step(run: dict[str, Path]) -> None:
 
 def test_a_corrupt_frame_in_the_capture_fails(run: dict[str, Path], tmp_path: Path) -> None:
     lines = run["candump.log"].read_text().splitlines()
-    i = next(k for k, ln in enumerate(lines) if " 210#" in ln)     # READING_HEADS
+    i = next(k for k, ln in enumerate(lines) if f" {READING_HEADS_ID:03X}#" in ln)
     head, data = lines[i].split("#")
     lines[i] = f"{head}#{data[:6]}{int(data[6], 16) ^ 1:X}{data[7:]}"  # flip a head bit
     r = _check(_altered(run, tmp_path, "candump.log", "\n".join(lines) + "\n"))
     assert r.returncode == 1
-    assert "FAIL candump: 1 frames fail the E2E CRC, first 210#" in r.stdout, r.stdout
+    assert f"FAIL candump: 1 frames fail the E2E CRC, first {READING_HEADS_ID:03X}#" in r.stdout
 
 
 def test_a_wrong_final_position_fails(run: dict[str, Path], tmp_path: Path) -> None:
