@@ -34,7 +34,6 @@ import argparse
 import math
 import signal
 import threading
-from collections.abc import Callable
 from pathlib import Path
 from types import FrameType
 from typing import Protocol, TextIO
@@ -267,7 +266,7 @@ def _node_ids(text: str | None) -> tuple[int, int, int]:
     return (ids[0], ids[1], ids[2])
 
 
-def _cia402(args: argparse.Namespace) -> tuple[Callable[[FramePort], FirmwareNode], str]:
+def _cia402(args: argparse.Namespace) -> tuple[NodeFactory, str]:
     """Validate the cia402 options; a node factory for the port and the start line."""
     from rtloop.firmware_sim.cia402.app import check_cia402_faults, cia402_node
     if args.plant == "agv":
@@ -275,7 +274,8 @@ def _cia402(args: argparse.Namespace) -> tuple[Callable[[FramePort], FirmwareNod
                          "profile (drop --plant agv or --profile cia402)")
     for flag, value in (("--track", args.track), ("--shape", args.shape),
                         ("--obstacles", args.obstacles or None),
-                        ("--obstacle-at-m", args.obstacle_at_m or None)):
+                        ("--obstacle-at-m", args.obstacle_at_m or None),
+                        ("--truth-out", args.truth_out)):
         if value is not None:
             raise ValueError(f"{flag} is an AGV option; --profile cia402 plays the arm")
     for flag, value in (("--watchdog-ms", args.watchdog_ms),
@@ -290,8 +290,12 @@ def _cia402(args: argparse.Namespace) -> tuple[Callable[[FramePort], FirmwareNod
     config = load_config(args.config)
     line = (f"firmware: CIA402_DRIVES {arm.plant}, nodes {','.join(map(str, ids))}, "
             f"{_mode(node_settings)}")
-    return (lambda port: cia402_node(port, arm=arm, node=node_settings, faults=faults,
-                                     config=config, node_ids=ids)), line
+
+    def make(port: FramePort, truth: TextIO | None = None) -> FirmwareNode:
+        return cia402_node(port, arm=arm, node=node_settings, faults=faults, config=config,
+                           node_ids=ids)
+
+    return make, line
 
 
 def run(args: argparse.Namespace) -> int:
