@@ -28,10 +28,11 @@ States and transitions (``k`` = look-ahead, default ``n``):
 Every new window is decoded absolutely with the flat lookup table and must agree
 with the current offset. A disagreement, a re-read mismatch or an off-track window
 while TENTATIVE/LOCKED resets the register to the bit of this edge alone (every
-bit read before the fault was detected is dropped, so none can seed a wrong fix). With ``k >= n`` a span of ``n + k >= 2n``
-cells around one flipped, missing or extra bit always holds n clean consecutive bits
-on one side, which fixes the offset; so after a single fault a wrong position is
-reported LOCKED for fewer than n edges, and the decoder never locks onto a wrong one.
+bit read before the fault was detected is dropped, so none can seed a wrong fix). With
+``k >= n`` a span of ``n + k >= 2n`` cells around one flipped, missing or extra bit always
+holds n clean consecutive bits on one side, which fixes the offset; so after a single fault
+a wrong position is reported LOCKED for fewer than n edges, and the decoder never locks onto
+a wrong one.
 """
 
 from __future__ import annotations

@@ -5,7 +5,8 @@
 * n: the smallest that fits (open: ``cells - n + 1`` windows; loop: ``cells``
   windows; several segments: all their cells in one period), unless taps are given.
 * Polynomial: ``poly="table"`` takes PRIMITIVE_TAPS[n]; ``"best"`` the top of
-  ``rank_polynomials(n, look_ahead)`` (look_ahead None = n, the decoder default); or explicit taps (checked for primitivity).
+  ``rank_polynomials(n, look_ahead)`` (look_ahead None = n, the decoder default); or explicit
+  taps (checked for primitivity).
 * Ranges: segments take consecutive ranges of one sequence; a range is moved on (a
   gap left) until no window straddling a declared junction decodes on the track, and
   a loop's start is moved on until its wrap-around windows are unique.
@@ -98,7 +99,8 @@ def build_track(
     if closed and cells[0] % 2:
         raise ValueError(
             f"closed loop of {segment_lengths_m[0]} m at q_m={q_m} has {cells[0]} cells, an odd "
-            f"number; the sync wave needs an even count: use q_m={segment_lengths_m[0] / (cells[0] + 1):.6g}"
+            f"number; the sync wave needs an even count: "
+            f"use q_m={segment_lengths_m[0] / (cells[0] + 1):.6g}"
         )
     joins = tuple(junctions) if junctions is not None else tuple((i, i + 1) for i in range(k - 1))
     if isinstance(poly, str):

@@ -22,11 +22,19 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, TypeVar
 
 import numpy as np
 import numpy.typing as npt
 
-from rtloop.agv.gf2 import MAX_DEGREE, MIN_DEGREE, NotPrimitiveError, degree, format_poly, is_primitive
+from rtloop.agv.gf2 import (
+    MAX_DEGREE,
+    MIN_DEGREE,
+    NotPrimitiveError,
+    degree,
+    format_poly,
+    is_primitive,
+)
 
 CONVENTION = (
     "fibonacci; taps (n,a,b,...) mean s[k+n] = s[k] ^ s[k+n-a] ^ s[k+n-b] ^ ...; "
@@ -46,6 +54,8 @@ PRIMITIVE_TAPS: dict[int, tuple[int, ...]] = {
 }
 
 Bits = npt.NDArray[np.uint8]
+# n-bit windows: uint32 words for n <= 32, uint64 above (see ``windows``)
+Words = npt.NDArray[np.unsignedinteger[Any]]
 
 
 def poly_from_taps(taps: Sequence[int]) -> int:
@@ -191,17 +201,27 @@ class Lfsr:
         return (self.period - steps) % self.period
 
 
-def windows(bits: npt.NDArray[np.integer], n: int) -> npt.NDArray[np.int64]:
+_Word = TypeVar("_Word", np.uint32, np.uint64)
+
+
+def windows(bits: npt.NDArray[np.integer], n: int) -> Words:
     """All n-bit windows ``W(p)`` of ``bits`` (physical order, bit i = cell p + i).
 
     Vectorised sliding accumulation by bytes: ``np.packbits`` at the 8 phases gives
     every 8-bit window, and ``ceil(n / 8)`` shifted ORs of those give the n-bit ones.
-    Words are uint32 for n <= 32 (the return is int-valued either way).
+    Words are uint32 for n <= 32 (half the memory of the lookup build), uint64 above.
     """
+    if n <= 32:
+        return _windows(bits, n, np.uint32)
+    return _windows(bits, n, np.uint64)
+
+
+def _windows(bits: npt.NDArray[np.integer], n: int,
+             dtype: type[_Word]) -> npt.NDArray[_Word]:
+    """``windows`` with words of ``dtype``."""
     count = len(bits) - n + 1
-    dtype = np.uint32 if n <= 32 else np.uint64
     if count <= 0:
-        return np.zeros(0, dtype=dtype)  # type: ignore[return-value]
+        return np.zeros(0, dtype=dtype)
     nbytes = (n + 7) // 8
     m = count + 8 * (nbytes - 1)  # byte-window positions needed
     padded = np.zeros(m + 16, dtype=np.uint8)
@@ -215,4 +235,4 @@ def windows(bits: npt.NDArray[np.integer], n: int) -> npt.NDArray[np.int64]:
         w |= b8[8 * j:8 * j + count].astype(dtype) << dtype(8 * j)
     if n % 8:
         w &= dtype((1 << n) - 1)
-    return w  # type: ignore[return-value]
+    return w

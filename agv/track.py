@@ -23,7 +23,7 @@ from functools import cached_property
 import numpy as np
 import numpy.typing as npt
 
-from rtloop.agv.lfsr import Bits, Lfsr, windows
+from rtloop.agv.lfsr import Bits, Lfsr, Words, windows
 
 NOT_ON_TRACK = -1
 TABLE_CHUNK = 1 << 16
@@ -122,7 +122,7 @@ class Track:
         s = self.lfsr.sequence(top)
         return np.concatenate([s[seg.seq_start:seg.seq_start + seg.cells] for seg in self.segments])
 
-    def segment_windows(self, index: int) -> npt.NDArray[np.int64]:
+    def segment_windows(self, index: int) -> Words:
         """Windows lying wholly on segment ``index`` (wrapping on a loop), lowest cell first."""
         seg = self.segments[index]
         bits = self.code[seg.first_cell:seg.first_cell + seg.cells]
@@ -157,7 +157,7 @@ class Track:
             )
         return table
 
-    def junction_windows(self, a: int, b: int) -> npt.NDArray[np.int64]:
+    def junction_windows(self, a: int, b: int) -> Words:
         """The n - 1 windows straddling the junction from segment ``a``'s end to ``b``'s start."""
         sa, sb = self.segments[a], self.segments[b]
         tail = self.code[sa.first_cell + sa.cells - (self.n - 1):sa.first_cell + sa.cells]

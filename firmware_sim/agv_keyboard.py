@@ -29,7 +29,7 @@ class SerialKeyboard:
         if not data:
             return []
         self._buf += data
-        replies = []
+        replies: list[str] = []
         while b"\n" in self._buf:
             raw, self._buf = self._buf.split(b"\n", 1)
             reply = handle_line(self.vehicle, raw.decode("ascii", "replace"))
@@ -53,7 +53,7 @@ class StreamKeyboard:
             self._lines.put(line)
 
     def poll(self) -> list[str]:
-        replies = []
+        replies: list[str] = []
         while True:
             try:
                 line = self._lines.get_nowait()

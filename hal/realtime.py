@@ -20,8 +20,12 @@ import ctypes
 import gc
 import os
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from types import TracebackType
+from typing import TypeVar
+
+_Arg = TypeVar("_Arg")
 
 MCL_CURRENT, MCL_FUTURE = 1, 2
 PR_SET_TIMERSLACK, PR_GET_TIMERSLACK = 29, 30
@@ -67,13 +71,20 @@ def _libc() -> ctypes.CDLL | None:
         return None
 
 
+def _unfreeze_gc(was_enabled: bool) -> None:
+    gc.unfreeze()
+    if was_enabled:
+        gc.enable()
+
+
 class RealtimeSession:
     """Apply ``RealtimeOptions`` to the calling thread; restore everything on exit."""
 
     def __init__(self, options: RealtimeOptions) -> None:
         self.options = options
         self.items: list[RtItem] = []
-        self._undo: list[tuple[str, object]] = []
+        # one restore action per technique applied, run in reverse order at exit
+        self._undo: list[Callable[[], None]] = []
 
     def __enter__(self) -> RealtimeSession:
         o = self.options
@@ -90,7 +101,7 @@ class RealtimeSession:
         if o.switch_interval_s is not None:
             old = sys.getswitchinterval()
             sys.setswitchinterval(o.switch_interval_s)
-            self._undo.append(("switch", old))
+            self._undo.append(lambda: sys.setswitchinterval(old))
             self.items.append(RtItem("switch interval", True,
                                      f"{o.switch_interval_s * 1e6:g} us, was {old * 1e6:g} us"))
         if o.freeze_gc:
@@ -98,38 +109,23 @@ class RealtimeSession:
             gc.collect()
             gc.freeze()
             gc.disable()
-            self._undo.append(("gc", was))
+            self._undo.append(lambda: _unfreeze_gc(was))
             self.items.append(RtItem("gc", True, f"frozen {gc.get_freeze_count()} objects, "
                                                  "collector off in the loop"))
         return self
 
     def __exit__(self, et: type[BaseException] | None, ev: BaseException | None,
                  tb: TracebackType | None) -> None:
-        libc = _libc()
-        for what, old in reversed(self._undo):
+        for restore in reversed(self._undo):
             try:
-                if what == "gc":
-                    gc.unfreeze()
-                    if old:
-                        gc.enable()
-                elif what == "switch":
-                    sys.setswitchinterval(float(old))  # type: ignore[arg-type]
-                elif what == "sched":
-                    policy, prio = old  # type: ignore[misc]
-                    os.sched_setscheduler(0, policy, os.sched_param(prio))
-                elif what == "affinity":
-                    os.sched_setaffinity(0, old)  # type: ignore[arg-type]
-                elif what == "mlock" and libc is not None:
-                    libc.munlockall()
-                elif what == "slack" and libc is not None:
-                    libc.prctl(PR_SET_TIMERSLACK, ctypes.c_ulong(int(old)), 0, 0, 0)  # type: ignore[call-overload]
+                restore()
             except OSError:
                 pass
         self._undo.clear()
 
-    def _try(self, name: str, fn: object, arg: object) -> None:
+    def _try(self, name: str, fn: Callable[[_Arg], str], arg: _Arg) -> None:
         try:
-            detail = fn(arg)  # type: ignore[operator]
+            detail = fn(arg)
             self.items.append(RtItem(name, True, str(detail)))
         except (OSError, AttributeError, ValueError) as exc:
             self.items.append(RtItem(name, False, f"{type(exc).__name__}: {exc}"))
@@ -137,13 +133,13 @@ class RealtimeSession:
     def _affinity(self, cpu: int) -> str:
         old = os.sched_getaffinity(0)
         os.sched_setaffinity(0, {cpu})
-        self._undo.append(("affinity", old))
+        self._undo.append(lambda: os.sched_setaffinity(0, old))
         return f"CPU {cpu}"
 
     def _fifo(self, prio: int) -> str:
-        old = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+        policy, old_prio = os.sched_getscheduler(0), os.sched_getparam(0).sched_priority
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
-        self._undo.append(("sched", old))
+        self._undo.append(lambda: os.sched_setscheduler(0, policy, os.sched_param(old_prio)))
         return f"priority {prio}"
 
     def _mlockall(self, libc: ctypes.CDLL | None) -> str:
@@ -152,7 +148,7 @@ class RealtimeSession:
         if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
             err = ctypes.get_errno()
             raise OSError(err, os.strerror(err))
-        self._undo.append(("mlock", None))
+        self._undo.append(libc.munlockall)
         return "current and future pages locked"
 
     def _slack(self, arg: tuple[ctypes.CDLL | None, int]) -> str:
@@ -163,5 +159,6 @@ class RealtimeSession:
         if old < 0 or libc.prctl(PR_SET_TIMERSLACK, ctypes.c_ulong(ns), 0, 0, 0) != 0:
             err = ctypes.get_errno()
             raise OSError(err, os.strerror(err))
-        self._undo.append(("slack", old))
+        self._undo.append(
+            lambda: libc.prctl(PR_SET_TIMERSLACK, ctypes.c_ulong(int(old)), 0, 0, 0))
         return f"{ns} ns, was {old} ns"

@@ -39,7 +39,15 @@ from rtloop.hal.wire.arm import (
     saturate_torques_nm,
 )
 from rtloop.hal.wire.codec import CODECS, FrameCodec
-from rtloop.hal.wire.e2e import FRESH, E2ECounts, E2EReceiver, E2EStatus, crc_ok, e2e_crc, next_counter
+from rtloop.hal.wire.e2e import (
+    FRESH,
+    E2ECounts,
+    E2EReceiver,
+    E2EStatus,
+    crc_ok,
+    e2e_crc,
+    next_counter,
+)
 from rtloop.hal.wire.layout import (
     AGV_FAULT_ID,
     AGV_HEARTBEAT_ID,

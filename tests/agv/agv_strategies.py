@@ -47,8 +47,8 @@ def tracks(draw: st.DrawFn, kinds: tuple[str, ...] = ("open", "closed", "segment
     count = draw(st.integers(min_value=2, max_value=3))
     lengths = draw(st.lists(st.integers(2 * n + 2, 6 * n), min_size=count, max_size=count))
     # a branch layout: segment 0 joins every other segment at both ends; n grows as needed
-    return build_track([c * q for c in lengths], q,
-                       junctions=[(0, i) for i in range(1, count)] + [(i, 0) for i in range(1, count)])
+    junctions = [(0, i) for i in range(1, count)] + [(i, 0) for i in range(1, count)]
+    return build_track([c * q for c in lengths], q, junctions=junctions)
 
 
 @dataclass(frozen=True)

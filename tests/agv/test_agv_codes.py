@@ -8,9 +8,28 @@ from agv_strategies import lfsrs
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rtloop.agv.design import candidate_polynomials, min_distance, rank_polynomials, smallest_degree
-from rtloop.agv.gf2 import NotPrimitiveError, degree, is_primitive, mulmod, prime_factors, reciprocal
-from rtloop.agv.lfsr import PRIMITIVE_TAPS, Lfsr, parse_taps, poly_from_taps, taps_from_poly, windows
+from rtloop.agv.design import (
+    candidate_polynomials,
+    min_distance,
+    rank_polynomials,
+    smallest_degree,
+)
+from rtloop.agv.gf2 import (
+    NotPrimitiveError,
+    degree,
+    is_primitive,
+    mulmod,
+    prime_factors,
+    reciprocal,
+)
+from rtloop.agv.lfsr import (
+    PRIMITIVE_TAPS,
+    Lfsr,
+    parse_taps,
+    poly_from_taps,
+    taps_from_poly,
+    windows,
+)
 
 
 def stepped_period(lfsr: Lfsr) -> int:

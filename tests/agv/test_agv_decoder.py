@@ -42,8 +42,9 @@ def test_monotone_run_locks_exactly_after_n_plus_k_bits(track: Track, k: int, d:
                                                         frac: float) -> None:
     n = track.n
     assume(track.closed or track.cells >= n + k + 1)  # an open track too short for the run
+    span = int(frac * (track.cells - n - k))  # where an open track's run may start
     start = int(frac * track.cells) if track.closed else (
-        int(frac * (track.cells - n - k)) if d == 1 else track.cells - int(frac * (track.cells - n - k)))
+        span if d == 1 else track.cells - span)
     walk = walk_from_moves(track, start, [d] * (n + k))
     if len(set(walk.directions)) > 1:
         return  # hit the end of a short track

@@ -68,7 +68,8 @@ def test_protocol_commands_and_errors(pty) -> None:  # type: ignore[no-untyped-d
         ("S8", b"\r", 0), ("S9", b"\a", 0), ("s0014", b"\r", 0), ("O", b"\r", 0),
         ("O", b"\a", 0), ("S6", b"\a", 0),          # already open / bit rate while open
         (f"t1008{cmd}", b"z\r", 1),
-        ("t1008AB", b"\a", 0), ("t10", b"\a", 0), ("t8001", b"\a", 0), ("t1009" + "00" * 9, b"\a", 0),
+        ("t1008AB", b"\a", 0), ("t10", b"\a", 0), ("t8001", b"\a", 0),
+        ("t1009" + "00" * 9, b"\a", 0),
         ("r1008", b"z\r", 0),                        # a poll: acknowledged, not passed on
         ("T0000010081122334455667788", b"Z\r", 0),   # extended: acknowledged, ignored
         ("Z0", b"\r", 0), ("Z1", b"\a", 0), ("X", b"\a", 0),
