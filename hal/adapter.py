@@ -2,15 +2,21 @@
 
 The loop is generic over "a controller with ``initial_state(m)`` and
 ``step(state, m, dt) -> (output, next_state)``" and an adapter that converts the HAL
-``Measurement`` into the controller's input, its output into a HAL ``Command``, and says
+measurement into the controller's input, its output into a HAL command, and says
 what extra signals to log. ``ArmAdapter`` serves the joint-space regulators of
-``control/``; the AGV gets its own adapter (reading heads in, wheel speeds out).
+``control/`` (``Measurement`` in, ``Command`` out); the AGV gets its own adapter
+(``AgvMeasurement`` in, ``AgvCommand`` out: reading heads in, wheel speeds out).
+
+``DeviceAdapter[M, C]`` is the protocol for one device's records. The device-independent
+loop takes an ``Adapter`` (``DeviceAdapter[Any, AnyCommand]``): it reads whichever record
+its backend produces and cannot name it statically, because backend and adapter are paired
+at run time by the device check (``open_backend``'s device argument), not by their types.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeAlias, TypeVar
 
 import numpy as np
 
@@ -18,22 +24,35 @@ from rtloop.control.casestudy import SETTLING_THRESHOLDS_MM, settling_time_s
 from rtloop.control.factory import payload_estimate_kg
 from rtloop.control.tomei3 import end_effector_distance_m
 from rtloop.control.types import JointMeasurement, TorqueCommand
-from rtloop.hal.records import Command, Measurement
+from rtloop.hal.records import AnyCommand, Command, Measurement
+
+#: the HAL measurement record an adapter reads (consumed only: contravariant)
+M_contra = TypeVar("M_contra", contravariant=True)
+#: the HAL command record an adapter produces (returned only: covariant)
+C_co = TypeVar("C_co", covariant=True)
 
 
-class Adapter(Protocol):
-    #: names of the scalar signals ``extra_values`` returns, logged every cycle
-    extras: tuple[str, ...]
+class DeviceAdapter(Protocol[M_contra, C_co]):
+    """Between one device's HAL records (``M_contra`` in, ``C_co`` out) and a controller."""
 
-    def to_controller(self, m: Measurement) -> Any: ...
+    @property
+    def extras(self) -> tuple[str, ...]:
+        """Names of the scalar signals ``extra_values`` returns, logged every cycle."""
+        ...
 
-    def to_command(self, output: Any) -> Command: ...
+    def to_controller(self, m: M_contra) -> Any: ...
+
+    def to_command(self, output: Any) -> C_co: ...
 
     def extra_values(self, controller: Any, state: Any) -> tuple[float, ...]: ...
 
     def derive(self, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]: ...
 
     def summary(self, arrays: dict[str, np.ndarray]) -> dict[str, Any]: ...
+
+
+#: what the device-independent loop takes: any device's adapter (see the module docstring)
+Adapter: TypeAlias = DeviceAdapter[Any, AnyCommand]
 
 
 class ArmAdapter:
@@ -43,7 +62,7 @@ class ArmAdapter:
     the set point, and ``joint_error_rad`` = q - q0.
     """
 
-    extras = ("payload_estimate_kg",)
+    extras: tuple[str, ...] = ("payload_estimate_kg",)
 
     def __init__(self, setpoint_rad: tuple[float, ...],
                  link_lengths_m: tuple[float, float] = (0.5, 0.5)) -> None:

@@ -122,23 +122,25 @@ class CanLink:
     # --- lifecycle -------------------------------------------------------------------
     def open(self) -> None:
         s = self.settings
-        kwargs: dict[str, object] = {"interface": s.scheme, "channel": s.channel}
+        # the interface's own options: python-can passes them on untyped (``**kwargs: Any``)
+        options: dict[str, Any]
         if s.scheme == "slcan":
             # timeout=0: python-can's serial reads never block; recv() waits in select()
             # instead (with its default 1 ms read timeout every poll of an empty port costs
             # 1 ms, which is the whole cycle at 1 kHz)
-            kwargs.update(bitrate=s.bitrate, tty_baudrate=s.tty_baudrate,
-                          sleep_after_open=s.open_delay_s, timeout=0)
+            options = dict(bitrate=s.bitrate, tty_baudrate=s.tty_baudrate,
+                           sleep_after_open=s.open_delay_s, timeout=0)
             self._lock_port(s.channel)
         else:
-            kwargs["receive_own_messages"] = s.receive_own
+            options = {"receive_own_messages": s.receive_own}
         try:
-            self.bus = can.Bus(**kwargs)
+            self.bus = can.Bus(channel=s.channel, interface=s.scheme, **options)
         except (can.CanError, OSError, ValueError) as exc:
             self._unlock_port()
             raise can_error(self.description, FaultKind.OPEN_FAILED,
                             f"cannot open the bus: {exc}") from exc
         if s.scheme == "slcan":
+            # the serial port of python-can's slcanBus, not declared on BusABC
             self._slcan = SlcanLine(self.bus.serialPortOrig)  # type: ignore[attr-defined]
         if s.log_path is not None:
             channel = s.channel if s.scheme != "slcan" else "slcan0"

@@ -168,6 +168,7 @@ class McapSink:
                 cols += _columns(block[name])
             for ns, seq, values in zip(stamps, seqs, zip(*cols)):
                 add(cid, ns, (template % values).encode(), ns, seq & 0xFFFFFFFF)
+        # private (name-mangled) in mcap, so absent from its types; __init__ checked it exists
         self.writer._Writer__finalize_chunk()  # type: ignore[attr-defined]
         self.rows += n
         self.bytes_last_flush = self.stream.tell() - start
@@ -178,7 +179,7 @@ class McapSink:
         self.writer.add_metadata("rtloop.summary", _json_values(final_meta))
         self.writer.add_attachment(0, 0, "run.json", "application/json",
                                    json.dumps(self.meta | dict(final_meta), default=str).encode())
-        self.writer.finish()  # type: ignore[no-untyped-call]
+        self.writer.finish()  # type: ignore[no-untyped-call]  # mcap leaves finish() unannotated
 
 
 def _json_values(meta: Mapping[str, Any]) -> dict[str, str]:

@@ -28,7 +28,10 @@ def save_npz(path: Path, arrays: Mapping[str, np.ndarray], meta: Mapping[str, An
     """Write ``arrays`` and ``meta`` to ``path`` atomically (tmp file + os.replace)."""
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as f:
-        np.savez(f, meta_json=np.array(json.dumps(meta, default=str)), **arrays)
+        # allow_pickle is numpy's default, named so that ``**arrays`` (a str -> array mapping)
+        # cannot be read as filling that bool parameter
+        np.savez(f, allow_pickle=True, meta_json=np.array(json.dumps(meta, default=str)),
+                 **arrays)
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)

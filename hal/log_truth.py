@@ -18,7 +18,7 @@ import numpy as np
 from rtloop.hal.adapter import Adapter
 from rtloop.hal.backend import Backend
 from rtloop.hal.loop import log_fields
-from rtloop.hal.records import Measurement
+from rtloop.hal.records import AnyCommand, AnyMeasurement, PlantShape
 from rtloop.hal.recorder import Field
 
 TRUTH_FIELDS = ("q_true_rad", "qd_true_rad_s")
@@ -34,10 +34,10 @@ class TruthAdapter:
         self.truth = truth
         self.extras = (*adapter.extras, *TRUTH_FIELDS)
 
-    def to_controller(self, m: Measurement) -> Any:
+    def to_controller(self, m: AnyMeasurement) -> Any:
         return self.inner.to_controller(m)
 
-    def to_command(self, output: Any) -> Any:
+    def to_command(self, output: Any) -> AnyCommand:
         return self.inner.to_command(output)
 
     def extra_values(self, controller: Any, state: Any) -> tuple[Any, ...]:
@@ -58,6 +58,10 @@ def with_truth(adapter: Adapter, backend: Backend) -> tuple[Adapter, dict[str, F
     truth = getattr(backend, "truth", None)
     if not callable(truth) or truth() is None:
         return adapter, fields
-    n = backend.shape.n_joints
+    shape = backend.shape
+    if not isinstance(shape, PlantShape):  # the truth is a joint state: only an arm has one
+        raise TypeError(f"{backend.description}: reports a true joint state, but its plant "
+                        f"is {shape!r}, not an arm")
+    n = shape.n_joints
     fields.update({name: ((n,), "f8") for name in TRUTH_FIELDS})
     return TruthAdapter(adapter, truth), fields

@@ -129,6 +129,7 @@ class SimBackend(Backend):
     STEPPED_BY_DEFAULT = True
     SHAPE = PlantShape(n_joints=3)
     settings: SimSettings
+    shape: PlantShape
 
     @classmethod
     def parse_url(cls, parsed: ParsedUrl) -> SimSettings:

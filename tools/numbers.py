@@ -14,6 +14,7 @@ import argparse
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NoReturn
 
 
 @dataclass(frozen=True)
@@ -129,5 +130,5 @@ def numbers(element: Number) -> Callable[[str], tuple[float, ...]]:
 class OneLineParser(argparse.ArgumentParser):
     """An argparse parser whose usage errors are one line on stderr, then exit code 2."""
 
-    def error(self, message: str) -> None:  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")

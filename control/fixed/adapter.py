@@ -126,9 +126,9 @@ def make_fixed_regulator(name: str, config: Config, true_payload_kg: float | Non
             raise ValueError("pd_exact needs true_payload_kg (the plant's payload, kg)")
         b = config.robot.params.at_payload(true_payload_kg)[8:]
         unit, bits = d.fixed.torque_unit_nm, d.fixed.min_constant_bits
-        law = FixedPD(d, tuple(make_constant(f"gravity_true[b{j + 1}]", b[j] / unit,
-                                             "torque units", bits, config.source)
-                               for j in range(2)))  # type: ignore[arg-type]
+        g1, g2 = (make_constant(f"gravity_true[b{j + 1}]", b[j] / unit, "torque units", bits,
+                                config.source) for j in range(2))
+        law = FixedPD(d, (g1, g2))
     elif base == "pid":
         law = FixedPID(d, None)
     elif base == "pid_g":

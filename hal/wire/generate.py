@@ -17,6 +17,7 @@ import argparse
 import importlib.resources
 import pprint
 import sys
+from collections.abc import Mapping
 from typing import Any
 
 import cantools
@@ -83,6 +84,7 @@ def _data_ids(msg: Message) -> tuple[int, ...]:
 
 def _attr(db: Database, msg: Message, name: str) -> Any:
     assert msg.dbc is not None and db.dbc is not None
+    value: str | int | float | None
     if name in msg.dbc.attributes:
         value = msg.dbc.attributes[name].value
     else:
@@ -93,7 +95,8 @@ def _attr(db: Database, msg: Message, name: str) -> Any:
     return value
 
 
-def _table_for(db: Database, choices: dict[int, str] | None) -> str | None:
+def _table_for(db: Database, choices: Mapping[int, object] | None) -> str | None:
+    # labels compare as text: a signal's choices are cantools NamedSignalValues, a table's str
     if not choices:
         return None
     assert db.dbc is not None
@@ -160,8 +163,8 @@ def render(db: Database) -> str:
     out.append(f"BITRATE_BPS = {int(db.dbc.attributes['Baudrate'].value)}\n")
     out.append("# signal rows: (name, field, shift, bits, signed, scale, offset, min, max, unit,"
                " value table)\n")
-    table = pprint.pformat(rows, width=99, sort_dicts=False)
-    out.append(f"FRAMES: list[dict[str, Any]] = {table}\n")
+    frames_text = pprint.pformat(rows, width=99, sort_dicts=False)
+    out.append(f"FRAMES: list[dict[str, Any]] = {frames_text}\n")
     return "".join(out)
 
 
