@@ -30,7 +30,7 @@ typecheck: $(BIN)/.installed
 	rm -rf $(MYPY_TREE) && mkdir -p $(MYPY_TREE)/rtloop
 	for f in rtloop/*.py control hal agv firmware_sim tools; do \
 	    ln -s "$(CURDIR)/$$f" $(MYPY_TREE)/rtloop/$$(basename $$f); done
-	cd $(MYPY_TREE) && $(CURDIR)/$(BIN)/mypy --config-file $(CURDIR)/pyproject.toml -p rtloop
+	cd $(MYPY_TREE) && $(abspath $(BIN))/mypy --config-file $(CURDIR)/pyproject.toml -p rtloop
 
 # Real SocketCAN tests in a QEMU guest (the host kernel has no CAN); see docs/vcan.md.
 test-vcan: $(BIN)/.installed
