@@ -154,6 +154,10 @@ def parse_can_url(parsed: ParsedUrl) -> CanSettings:
         what = {"socketcan": "an interface name (vcan0)", "virtual": "a bus name",
                 "slcan": "a serial port (slcan:///dev/ttyACM0)"}[parsed.scheme]
         raise o.error(f"no channel: {parsed.scheme}:// needs {what}")
+    profile = o.text("profile")
+    if profile not in (None, "rtloop"):  # cia402 has its own entry in the registry
+        raise o.error(f"profile={profile!r}: this is the rtloop profile's grammar (profile=rtloop,"
+                      " the default; profile=cia402 selects the CiA 402 backend)")
     deadline_ms = o.number("cycle_deadline_ms", None, 0.01, 5000.0, "ms")
     heartbeat_ms = o.number("heartbeat_ms", 0.0, 0.0, 60_000.0, "ms, 0 = do not wait") or 0.0
     watchdog_ms = o.number("drive_watchdog_ms", None, 0.1, 600_000.0, "ms")

@@ -50,6 +50,7 @@ class Registration:
     example: str
     target: str | None = None
     plant: str | None = None
+    profile: str | None = None  # the ``profile`` option: None = the rtloop profile (DBC frames)
 
     def __post_init__(self) -> None:
         if self.device not in DEVICES:
@@ -59,6 +60,7 @@ class Registration:
 
 _CAN = "rtloop.hal.can_backend:CanBackend"
 _CAN_AGV = "rtloop.hal.can_agv:CanAgvBackend"
+_CIA402 = "rtloop.hal.cia402:Cia402Backend"
 REGISTRY: tuple[Registration, ...] = (
     Registration("sim", "arm", "rtloop.hal.sim:SimBackend", "sim://tomei3"),
     Registration("sim", "agv", "rtloop.hal.sim_agv:AgvSimBackend", "sim://agv?track=MANIFEST",
@@ -69,6 +71,10 @@ REGISTRY: tuple[Registration, ...] = (
     Registration("virtual", "agv", _CAN_AGV, "virtual://NAME?plant=agv", plant="agv"),
     Registration("slcan", "arm", _CAN, "slcan://PORT"),
     Registration("slcan", "agv", _CAN_AGV, "slcan://PORT?plant=agv", plant="agv"),
+    Registration("socketcan", "arm", _CIA402, "socketcan://CH?profile=cia402",
+                 profile="cia402"),
+    Registration("virtual", "arm", _CIA402, "virtual://NAME?profile=cia402", profile="cia402"),
+    Registration("slcan", "arm", _CIA402, "slcan://PORT?profile=cia402", profile="cia402"),
 )
 
 
@@ -117,15 +123,21 @@ def split_url(url: str) -> ParsedUrl:
 
 def registration(parsed: ParsedUrl) -> Registration:
     """The registry entry ``parsed`` names (see the module docstring); HalConfigError if none."""
-    entries = [r for r in REGISTRY if r.scheme == parsed.scheme]
     plant = parsed.option("plant")
-    for r in entries:
+    profile = parsed.option("profile")
+    entries = [r for r in REGISTRY if r.scheme == parsed.scheme]
+    matching = [r for r in entries if r.profile == (None if profile == "rtloop" else profile)]
+    for r in matching:
         if r.target is not None and r.target == parsed.target and r.plant == plant:
             return r
-    for r in entries:
+    for r in matching:
         if r.target is None and r.plant == plant:
             return r
     choices = "; ".join(f"{r.example} for {DEVICES[r.device]}" for r in entries)
+    if profile is not None and not matching:
+        raise HalConfigError(f"backend URL {parsed.raw!r}: profile={profile!r} is not a device "
+                             f"profile of {parsed.scheme}://: expected profile=rtloop (the "
+                             f"default) or profile=cia402; e.g. {choices}")
     raise HalConfigError(f"backend URL {parsed.raw!r}: plant={plant!r} names no device of "
                          f"{parsed.scheme}://: expected {choices}")
 
