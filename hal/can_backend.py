@@ -32,10 +32,10 @@ One cycle (the loop calls ``read()`` then ``write()``):
   with the next alive counter and sends it at once (never waits for room: a full transmit
   queue is the fault TX_BUFFER_FULL).
 - ``read()`` collects frames until each joint has one, or until the per-cycle deadline
-  (``cycle_deadline_ms`` after the call; by default a fifth of the drive's watchdog, so a
-  lost state frame gives a stale cycle and the held command, never a drive trip: see
-  ``hal.can_settings``), never waiting on one reply; a stop request ends the wait; then drains what is
-  queued, so the newest frame per joint wins. Each JOINTn_STATE goes through its own
+  (``cycle_deadline_ms`` after the call; by default at most a fifth of the drive's watchdog,
+  so a lost state frame gives a stale cycle and the held command, never a drive trip: see
+  ``hal.can_settings``), never waiting on one reply; a stop request ends the wait; then drains
+  what is queued, so the newest frame per joint wins. Each JOINTn_STATE goes through its own
   ``E2EReceiver``: fresh statuses (INITIAL, OK, OK_SOME_LOST) give that joint's sample;
   CRC/length errors, repeated and out-of-sequence counters are rejected and counted. The
   measurement is fresh only if all three joints have a fresh sample this cycle; otherwise it

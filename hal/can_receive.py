@@ -7,11 +7,11 @@ link until every stream has one or the wait is over, then drains what is queued,
 frame per stream wins; it never waits on a single reply. A wait blocks at most
 ``STOP_POLL_S`` at a time and ends early when ``should_stop()`` says so (a signal). A state
 frame that did not come by the end of a counted wait is ``missing``, also when the wait ends
-in a fault (a fault or heartbeat frame that must stop the run ends the wait at once). Frames are stamped with the caller's
-clock when this loop gets them. Fault and heartbeat frames update :attr:`device_fault` /
-:attr:`device_state`; one that must stop an active run is raised after the cycle's frames
-are taken. No python-can here: frames arrive as python-can messages from ``hal.can_link``,
-but only their ``arbitration_id``, ``data`` and flags are read.
+in a fault. Frames are stamped with the caller's clock when this loop gets them. Fault and
+heartbeat frames update :attr:`device_fault` / :attr:`device_state`; one that must stop an
+active run ends the wait at once and is raised after the frames already taken are counted
+(its states will not come). No python-can here: frames arrive as python-can messages from
+``hal.can_link``, but only their ``arbitration_id``, ``data`` and flags are read.
 """
 
 from __future__ import annotations

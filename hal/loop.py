@@ -34,12 +34,13 @@ before it is kept.
 
 On leaving the loop for any reason (completed, stale stop, stop request from a signal,
 exception) the loop writes the zero command if the backend is still ACTIVE and deactivates
-it. A backend already in FAULT refuses the write; its ``deactivate()`` still makes the output
-safe where it can (``Backend.output_zeroed``), and ``LoopResult.zero_note`` says which of
-the two happened, or why no zero followed the last command. It does not close the backend: whoever opened it does. ``run()`` may be called again on
-the same (INACTIVE) backend: the controller state is re-seeded from the first fresh
-measurement with ``controller.initial_state``, so the adaptation restarts from its
-configured initial value and the first command comes from the measured state.
+it. A backend already in FAULT refuses the write; its ``deactivate()`` still makes the
+output safe where it can (``Backend.output_zeroed``), and ``LoopResult.zero_note`` says
+which of the two happened, or why no zero followed the last command. The loop does not close
+the backend: whoever opened it does. ``run()`` may be called again on the same (INACTIVE)
+backend: the controller state is re-seeded from the first fresh measurement with
+``controller.initial_state``, so the adaptation restarts from its configured initial value
+and the first command comes from the measured state.
 """
 
 from __future__ import annotations

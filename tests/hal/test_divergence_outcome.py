@@ -1,0 +1,103 @@
+"""Divergence is its own outcome, never a configuration error or a doubled "fault: fault:".
+
+The issue's example (the adaptive PD at a 20 ms period, 24 mm from the set point, diverges
+within a second), a controller whose output turns nan, and what the summary says about the
+zero torque the diverged arm was left with.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from rtloop.control.config import load_config
+from rtloop.control.factory import make_regulator
+from rtloop.control.types import TorqueCommand
+from rtloop.hal.adapter import ArmAdapter
+from rtloop.hal.backend import State
+from rtloop.hal.clock import SteppedClock
+from rtloop.hal.errors import HalConfigError, NonFiniteError
+from rtloop.hal.log import load
+from rtloop.hal.loop import ControlLoop, LoopSettings, Outcome
+from rtloop.hal.records import Measurement
+from rtloop.hal.sim import SimBackend
+from rtloop.hal.url import open_backend
+from rtloop.tools.cli import main
+
+UNSTABLE = ["--hal", "sim://tomei3?initial_error_mm=24", "--controller", "apd",
+            "--period", "0.02"]
+
+
+def test_the_issues_example_stops_as_diverged_and_keeps_every_row(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    log, csv = tmp_path / "div.mcap", tmp_path / "div.csv"
+    assert main(["run", *UNSTABLE, "--log", str(log), "--csv", str(csv), "--quiet"]) == 1
+    out, err = capsys.readouterr()
+    line = err.strip()
+    assert len(line.splitlines()) == 1, err
+    assert line.startswith("rtloop run: diverged at t = 0.8800 s: qd_rad_s[2] = ")
+    assert "left its range" in line
+    for wrong in ("fault: fault:", "HalConfigError", "HalFaultError", "math domain"):
+        assert wrong not in out + err
+    assert out.startswith("outcome                     diverged at t = 0.8800 s: qd_rad_s[2]")
+    # the arm was braked with zero torque by deactivate(); the summary says so, and what the
+    # last command before it was (the 2.5e6 N m of the unstable loop)
+    assert "last command                zero torque (the backend was in FAULT: deactivate() " \
+           "zeroed it after the last command (" in out
+    data = load(log)
+    meta = data["meta"]
+    assert meta["outcome"] == "diverged" and meta["complete"] is True
+    assert meta["zero_written"] is True and meta["last_command"] == {"torque_nm": [0, 0, 0]}
+    n = meta["rows"]
+    assert n == 44 == len(data["cycle"])  # every cycle before t = 0.88 s, none lost
+    assert all(math.isfinite(v) for v in data["q_rad"].ravel())
+    assert len(csv.read_text().splitlines()) == 1 + n
+
+
+def test_the_sim_backend_raises_divergence_and_is_braked_after_it() -> None:
+    b = open_backend("sim://tomei3?initial_error_mm=24", SteppedClock(0.0))
+    assert isinstance(b, SimBackend)
+    config = load_config()
+    ctrl = make_regulator("apd", config, true_payload_kg=5.0)
+    loop = ControlLoop(b, ctrl, ArmAdapter(config.controller.setpoint_rad), b.clock,
+                       LoopSettings(0.02, 5.0))
+    with b:
+        r = loop.run()
+        assert r.outcome is Outcome.DIVERGED and r.message.startswith("diverged at t = 0.88")
+        assert b.state is State.FAULT and b.output_zeroed
+        assert b.plant is not None and b.plant.brake_engaged
+        assert b.plant.torque_nm == (0.0, 0.0, 0.0)
+
+
+class _NanAfter:
+    """A regulator whose output turns nan after ``n`` steps (an adaptation gone wrong)."""
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+
+    def initial_state(self, m: Any) -> int:
+        return 0
+
+    def step(self, state: int, m: Any, dt: float) -> tuple[TorqueCommand, int]:
+        value = math.nan if state >= self.n else 0.0
+        return TorqueCommand((0.0, value, 0.0), (0, 0, 0)), state + 1
+
+
+def test_a_controller_output_that_turns_nan_is_divergence_not_a_config_error() -> None:
+    b = open_backend("sim://tomei3", SteppedClock(0.0))
+    loop = ControlLoop(b, _NanAfter(25), ArmAdapter((0.0, math.pi / 4, -math.pi / 2)),
+                       b.clock, LoopSettings(0.001, 1.0))
+    with b:
+        r = loop.run()
+    assert r.outcome is Outcome.DIVERGED and r.cycles == 25 and r.zero_written
+    assert r.message.startswith("diverged at t = 0.0250 s: torque_nm[1] = nan left its range")
+    assert isinstance(r.error, NonFiniteError)
+
+
+def test_a_nan_record_built_by_a_caller_is_still_a_bad_value() -> None:
+    with pytest.raises(HalConfigError, match=r"position_rad\[0\] = nan") as info:
+        Measurement(0.0, (math.nan,), (0.0,))
+    assert isinstance(info.value, NonFiniteError) and info.value.field == "position_rad[0]"
