@@ -24,8 +24,8 @@ Two attributes connect a backend to the run around it: ``should_stop`` (a callab
 session sets to its stop flag; a backend that waits for its device polls it at least every
 ``STOP_POLL_S`` and gives the wait up with ``HalStoppedError``, so a signal acts at once in
 every phase) and ``output_zeroed`` (True while the last command the backend applied is the
-safe one: what a run reports when the loop itself could not write zero, the backend being in
-FAULT).
+safe one, False while it is not, None if the backend does not track it: what a run reports
+when the loop itself could not write zero, the backend being in FAULT).
 
 Construction (what ``hal.url.open_backend`` relies on, for every registered class):
 
@@ -132,7 +132,9 @@ class Backend(ABC):
         self.state = State.UNCONFIGURED
         self.fault_reason: str | None = None
         self.should_stop: Callable[[], bool] = _never
-        self.output_zeroed = True  # nothing applied yet: the output is off
+        #: True/False: the last command applied is / is not the safe one; None: this backend
+        #: does not say (a summary then claims neither)
+        self.output_zeroed: bool | None = None
 
     # --- lifecycle -------------------------------------------------------------------
     def configure(self) -> None:

@@ -127,6 +127,7 @@ class CanBackend(Backend):
         self._deadline_s = settings.deadline_s(clock.paced, paced_watchdog)
         self._link: CanLink | None = None
         self.close_error: str | None = None
+        self.output_zeroed = True  # nothing applied yet
         self._reset_session()
 
     def check_loop_period(self, period_s: float) -> None:

@@ -137,6 +137,8 @@ class LoopResult:
     zero_written: bool = False
     #: how the output was made safe when not by the loop's own zero write, or why it was not
     zero_note: str = ""
+    #: what failed while shutting down without changing the outcome (deactivate() raising)
+    shutdown_notes: list[str] = field(default_factory=list)
     error: BaseException | None = field(default=None, repr=False)
 
     def headline(self) -> str:
@@ -269,14 +271,18 @@ class ControlLoop:
             why = f"the backend was in {b.state.name}"  # the outcome already says why
         try:
             b.deactivate()
-        except HalError:
-            pass
+        except HalError as exc:  # the zero (if written) stands; the run's summary notes it
+            result.shutdown_notes.append(f"deactivate() failed: {type(exc).__name__}: {exc}")
         if result.zero_written or result.last_command is None:
             return
         if b.output_zeroed:
             result.zero_note = (f"{why}: deactivate() zeroed it after the last command "
                                 f"{_fmt_command(result.last_command)}")
             result.last_command, result.zero_written = b.shape.zero_command(), True
+        elif b.output_zeroed is None:
+            result.zero_note = (f"not followed by a zero write: {why}; deactivate() was asked "
+                                "to make the output safe, the backend does not report whether "
+                                "it did")
         else:
             result.zero_note = (f"not followed by a zero write: {why}, and deactivate() could "
                                 "not make the output safe")

@@ -204,6 +204,7 @@ def run_session(spec: RunSpec, controller: Any, adapter: Adapter, *,
                                         stop, items, progress, on_start)
         finally:
             notes += _close(backend)
+        notes[:0] = result.shutdown_notes
         return _finish(spec, backend, adapter, recorder, writer, result, items, notes)
 
 

@@ -183,6 +183,7 @@ class SimBackend(Backend):
         self._sequence = 0
         self.writes = 0
         self.last_command: Command | None = None
+        self.output_zeroed = True  # nothing applied yet
 
     def initial_position_rad(self) -> tuple[float, ...]:
         s, arm = self.settings, self.settings.arm
