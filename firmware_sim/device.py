@@ -29,7 +29,11 @@ class Device(Protocol):
     """
 
     name: str
-    rx_ids: frozenset[int]
+
+    @property
+    def rx_ids(self) -> frozenset[int]:
+        """The frame IDs this node takes (a CANopen node's change when the host remaps)."""
+        ...
 
     @property
     def state(self) -> int:

@@ -61,6 +61,7 @@ from __future__ import annotations
 import struct
 import time
 from collections.abc import Callable
+from functools import partial
 from typing import Any, ClassVar
 
 from rtloop.hal.backend import Backend, State
@@ -69,7 +70,7 @@ from rtloop.hal.cia402_faults import Cia402Fault, cia402_error
 from rtloop.hal.cia402_settings import GRAMMAR, N_JOINTS, Cia402Settings, parse_cia402_url
 from rtloop.hal.clock import Clock
 from rtloop.hal.errors import HalError
-from rtloop.hal.records import Command, Measurement, PlantShape
+from rtloop.hal.records import AnyCommand, Command, Measurement, PlantShape
 from rtloop.hal.url import ParsedUrl
 from rtloop.hal.wire import cia402 as w
 
@@ -297,13 +298,14 @@ class Cia402Backend(Backend):
             if self._enabled:
                 self._safe_output(quiet=True)
             for node_id in self.settings.nodes:
-                best_effort(lambda n=node_id: bus.nmt(0x80, n))   # PDOs stop, heartbeat stays
+                best_effort(partial(bus.nmt, 0x80, node_id))   # PDOs stop, heartbeat stays
         finally:
             self._bus = None
             bus.close()
 
     # --- I/O -----------------------------------------------------------------------------
-    def _write(self, command: Command) -> None:
+    def _write(self, command: AnyCommand) -> None:
+        assert isinstance(command, Command)  # Backend.write checked it against SHAPE
         held = []
         for j, torque in enumerate(command.torque_nm):
             permille = w.torque_to_permille(torque, self._rated_mnm[j], self._max_permille[j])
@@ -473,7 +475,7 @@ class Cia402Backend(Backend):
             for command in (w.Command.QUICK_STOP, w.Command.DISABLE_VOLTAGE):
                 self._controlword[j] = int(command)
                 errors.append(best_effort(
-                    lambda n=node_id, c=command: bus.write(n, w.CONTROLWORD, 0, int(c))))
+                    partial(bus.write, node_id, w.CONTROLWORD, 0, int(command))))
         if self._operational:
             errors.append(best_effort(self._send_cycle))
         self._enabled = False

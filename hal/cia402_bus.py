@@ -20,7 +20,8 @@ from typing import Any, NamedTuple
 
 import can
 import canopen
-from canopen.sdo import SdoAbortedError, SdoCommunicationError, SdoVariable
+from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
+from canopen.sdo.base import SdoVariable
 
 from rtloop.hal.cia402_faults import Cia402Fault, Cia402TimeoutError, cia402_error
 from rtloop.hal.cia402_settings import Cia402Settings
@@ -74,8 +75,10 @@ class Cia402Bus:
             network.add_node(node)
             node.sdo.RESPONSE_TIMEOUT = s.sdo_s
             node.sdo.MAX_RETRIES = 0
-            for cob_id in (w.EMCY_BASE + node.id, w.HEARTBEAT_BASE + node.id,
-                           *(base + node.id for base in w.TPDO_BASES[:2])):
+            nid = node.id
+            assert nid is not None  # built from the URL's node IDs
+            for cob_id in (w.EMCY_BASE + nid, w.HEARTBEAT_BASE + nid,
+                           *(base + nid for base in w.TPDO_BASES[:2])):
                 network.subscribe(cob_id, self._on_frame)
         network.connect()                     # starts the receive thread on our bus
         self.network, self.nodes = network, nodes

@@ -104,7 +104,7 @@ def parse_cia402_url(parsed: ParsedUrl) -> Cia402Settings:
     if profile != "cia402":
         raise o.error(f"profile={profile!r}: this backend is profile=cia402")
     nodes_text = o.text("nodes")
-    nodes = (1, 2, 3)
+    nodes: tuple[int, ...] = (1, 2, 3)
     if nodes_text is not None:
         try:
             nodes = tuple(int(x, 0) for x in nodes_text.split(","))

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import canopen
-from canopen.sdo import SdoAbortedError
+from canopen.sdo.exceptions import SdoAbortedError
 
 from rtloop.firmware_sim.cia402.network import LoopNetwork
 from rtloop.firmware_sim.cia402.power import PowerStateMachine
@@ -92,8 +92,8 @@ class Axis:
         self.network = network
         network.add_node(self.node)
         network.subscribe(w.NMT_ID, self._on_nmt)
-        self.node.add_read_callback(self._on_read)
-        self.node.add_write_callback(self._on_write)
+        self.node.add_read_callback(self._on_read)  # type: ignore[no-untyped-call]  # canopen
+        self.node.add_write_callback(self._on_write)  # type: ignore[no-untyped-call]
         self.power = PowerStateMachine()
         self.position_inc = 0
         self.velocity_inc_s = 0
@@ -147,7 +147,10 @@ class Axis:
         obj = self.node.object_dictionary[index]
         if not isinstance(obj, canopen.objectdictionary.ODVariable):
             obj = obj[subindex]
-        value: int = obj.decode_raw(self.node.get_data(index, subindex))
+        value = obj.decode_raw(self.node.get_data(index, subindex))
+        if not isinstance(value, int):
+            raise TypeError(f"object 0x{index:04X}:{subindex} is {type(value).__name__}, "
+                            "expected an integer object in the EDS")
         return value
 
     def _on_read(self, index: int, subindex: int, od: object) -> int | None:
@@ -225,7 +228,8 @@ class Axis:
             e = self._value(mapping, sub)
             entries.append((e >> 16, (e >> 8) & 0xFF, (e & 0xFF) // 8))
         event_ms = 0
-        if 5 in self.node.object_dictionary[comm]:
+        record = self.node.object_dictionary[comm]
+        if isinstance(record, canopen.objectdictionary.ODRecord) and 5 in record:
             event_ms = self._value(comm, 5)
         return _Pdo(cob & 0x7FF, self._value(comm, 2), tuple(entries), event_ms)
 

@@ -38,7 +38,7 @@ class LoopTask:
         self.data = bytes(data)
 
 
-class LoopNetwork(canopen.Network):  # type: ignore[misc]  # canopen is untyped here
+class LoopNetwork(canopen.Network):
     """The drives' side of the bus, pumped by the firmware loop (see the module doc)."""
 
     def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
@@ -51,8 +51,8 @@ class LoopNetwork(canopen.Network):  # type: ignore[misc]  # canopen is untyped 
         if not remote:               # a device never polls; remote frames are not ours
             self.outbox.append((can_id, bytes(data)))
 
-    def send_periodic(self, can_id: int, data: Any, period: float,
-                      remote: bool = False) -> LoopTask:
+    def send_periodic(self, can_id: int, data: Any, period: float,  # type: ignore[override]
+                      remote: bool = False) -> LoopTask:  # a task the loop pumps, not a thread
         task = LoopTask(can_id, bytes(data or b""), period, self.clock())
         self.tasks.append(task)
         return task
