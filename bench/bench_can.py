@@ -16,6 +16,8 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -36,35 +38,47 @@ ROOT = Path(__file__).resolve().parents[1]
 COMMAND = Command((10.0, 200.0, 50.0))
 
 
-def _exchanges(url: str) -> dict[str, Any]:
-    backend: Backend = open_backend(url, SteppedClock())
-    per = np.empty(EXCHANGES)
-    cpu = np.empty(EXCHANGES)
-    with backend:
-        backend.activate()
+def time_exchanges(backend: Backend, exchanges: int = EXCHANGES, warmup: int = WARMUP,
+                   command: Command = COMMAND) -> dict[str, Any]:
+    """Time ``exchanges`` write() + read() pairs on an active backend, after ``warmup`` more.
+
+    Returns the wall-clock percentiles of one pair (us), the host thread's CPU per pair
+    (``time.thread_time``, without the device's work) and the reads that were not fresh.
+    Shared with bench_cia402, so the two profiles are timed by the same code.
+    """
+    backend.read()
+    for _ in range(warmup):
+        backend.write(command)
         backend.read()
-        for _ in range(WARMUP):
-            backend.write(COMMAND)
-            backend.read()
-        perf, thread_time = time.perf_counter, time.thread_time
-        stale = 0
-        for i in range(EXCHANGES):
-            c0, t0 = thread_time(), perf()
-            backend.write(COMMAND)
-            m = backend.read()
-            per[i], cpu[i] = perf() - t0, thread_time() - c0
-            stale += not m.fresh
-        counters = backend.counters()  # type: ignore[attr-defined]
+    per = np.empty(exchanges)
+    cpu = np.empty(exchanges)
+    perf, thread_time = time.perf_counter, time.thread_time
+    stale = 0
+    for i in range(exchanges):
+        c0, t0 = thread_time(), perf()
+        backend.write(command)
+        m = backend.read()
+        per[i], cpu[i] = perf() - t0, thread_time() - c0
+        stale += not m.fresh
     us = per * 1e6
     p50, p99 = np.percentile(us, [50, 99])
     return {"exchange_p50_us": float(p50), "exchange_p99_us": float(p99),
             "exchange_mean_us": float(us.mean()), "exchange_max_us": float(us.max()),
             "host_cpu_p50_us": float(np.percentile(cpu * 1e6, 50)),
-            "exchanges": EXCHANGES, "stale": stale,
-            "crc_errors": counters["state_crc_error"]}
+            "exchanges": exchanges, "stale": stale}
 
 
-def _virtual() -> dict[str, Any]:
+def _exchanges(url: str) -> dict[str, Any]:
+    backend: Backend = open_backend(url, SteppedClock())
+    with backend:
+        backend.activate()
+        figures = time_exchanges(backend)
+        counters = backend.counters()  # type: ignore[attr-defined]
+    return {**figures, "crc_errors": counters["state_crc_error"]}
+
+
+def measure_virtual() -> dict[str, Any]:
+    """The rtloop profile's exchange over ``virtual://``, the node in a thread."""
     port = CanPort.open("virtual://bench-can")
     node = NodeThread(arm_node(port, arm=ArmSettings(payload_kg=0.0, initial_error_mm=24.0),
                                node=NodeSettings(lockstep=True))).start()
@@ -75,10 +89,14 @@ def _virtual() -> dict[str, Any]:
         port.close()
 
 
-def _slcan() -> dict[str, Any]:
+@contextmanager
+def firmware_pty(*args: str) -> Iterator[str]:
+    """``rtloop firmware --slcan-pty --lockstep ARGS`` in its own process; yields the pty path.
+
+    Its second line (the start line) is read before yielding: the node is then listening.
+    """
     proc = subprocess.Popen([sys.executable, "-m", "rtloop.tools.cli", "firmware", "--slcan-pty",
-                             "--lockstep", "--initial-error-mm", "24", "--payload-kg", "0",
-                             "--watchdog-ms", "5000"],
+                             "--lockstep", *args],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             cwd=ROOT)
     assert proc.stdout is not None
@@ -87,14 +105,21 @@ def _slcan() -> dict[str, Any]:
         if not first.startswith("slcan pty: "):
             raise RuntimeError(f"rtloop firmware did not start: {first}{proc.stdout.read()}")
         proc.stdout.readline()
-        return _exchanges(f"slcan://{first.split(': ', 1)[1].strip()}")
+        yield first.split(": ", 1)[1].strip()
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.communicate(timeout=20)
 
 
+def measure_slcan() -> dict[str, Any]:
+    """The rtloop profile's exchange over SLCAN, ``rtloop firmware`` in its own process."""
+    with firmware_pty("--initial-error-mm", "24", "--payload-kg", "0",
+                      "--watchdog-ms", "5000") as pty:
+        return _exchanges(f"slcan://{pty}")
+
+
 def run() -> dict[str, Any]:
-    virtual, slcan = _virtual(), _slcan()
+    virtual, slcan = measure_virtual(), measure_slcan()
     return {"virtual": virtual, "slcan": slcan,
             "slcan_over_virtual_p50": slcan["exchange_p50_us"] / virtual["exchange_p50_us"],
             "slcan_over_virtual_p99": slcan["exchange_p99_us"] / virtual["exchange_p99_us"],

@@ -85,10 +85,16 @@ def settling_time_s(t: np.ndarray, err: np.ndarray, threshold: float) -> float |
 
 
 def metrics(result: SimResult, err: np.ndarray) -> dict[str, Any]:
+    """Errors at ERROR_TIMES_S (the nearest sample), settling times, peak torque, estimate.
+
+    A time is reported if the run reached it to within half a period: at a period that does
+    not divide the duration (2.05 ms over 20 s) the last sample falls just short of 20 s.
+    """
     t = result.t_s
+    half_period = 0.5 * float(t[1] - t[0]) if len(t) > 1 else 0.0
     at = {}
     for ts in ERROR_TIMES_S:
-        if ts <= t[-1] + 1e-9:
+        if ts <= t[-1] + half_period + 1e-9:
             at[str(ts)] = float(err[int(np.argmin(np.abs(t - ts)))])
     estimate = result.payload_estimate_kg[-1]
     return {

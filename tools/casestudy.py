@@ -1,30 +1,35 @@
 """Reproduce the case study of Tomei 1991, Section VI (Figs. 1-4).
 
 Runs the four scenarios (initial end-effector error 24 or 412 mm, true payload 5 or
-0 kg, nominal 5 kg) with each regulator, sampled every 1 ms with the torque held
-(ZOH) and the arm integrated by RK4, and writes DIR/fig1.png .. fig4.png,
+0 kg, nominal 5 kg) with each regulator, sampled every 1 ms (``--period``, default the
+config's [simulation] period_s) with the torque held (ZOH) and the arm integrated by RK4,
+and writes DIR/fig1.png .. fig4.png,
 DIR/payload_estimate.png and DIR/metrics.json, and prints the metrics as a table.
 
 examples:
   rtloop casestudy --out out/casestudy
   rtloop casestudy --out /tmp/cs --duration 5 --controllers pd,apd
   rtloop casestudy --out out/fixed --arithmetic fixed     # integer controllers + overlay figure
+  rtloop casestudy --out /tmp/cs402 --period 0.00205      # at the CiA 402 profile's 2.05 ms
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
 from typing import Any
 
 from rtloop.control.casestudy import (DEFAULT_CONTROLLERS, SCENARIOS, config_summary, metrics,
                                run_scenario)
-from rtloop.control.config import load_config
+from rtloop.control.config import Config, load_config
 from rtloop.control.factory import REGULATORS
 from rtloop.tools.numbers import positive
 from rtloop.tools.progress import Progress
 
+#: the longest period the configuration accepts for [simulation] period_s (control.config)
+MAX_PERIOD_S = 0.1
 HELP = "reproduce the paper's case study (Section VI, Figs. 1-4) with figures and metrics"
 
 
@@ -32,6 +37,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, type=Path, help="output directory")
     p.add_argument("--duration", type=positive("S", "s", 1e5), default=20.0, metavar="S",
                    help="simulated seconds per run (default 20)")
+    p.add_argument("--period", type=positive("S", "s", MAX_PERIOD_S), metavar="S",
+                   help="control period (default: [simulation] period_s of the config, 1 ms "
+                        "for the paper's arm); e.g. 0.00205 for the CiA 402 profile's cycle")
     p.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS),
                    help=f"comma-separated, from {sorted(REGULATORS)} (default pd,pid,pid_g,apd)")
     p.add_argument("--arithmetic", choices=("float", "fixed"), default="float",
@@ -52,10 +60,23 @@ def _controllers(spec: str, arithmetic: str) -> list[str]:
     return names
 
 
+def with_period(config: Config, period_s: float | None) -> Config:
+    """``config`` with ``[simulation] period_s`` replaced by ``period_s`` (None: unchanged).
+
+    The fixed-point controllers derive their constants from ``[fixed] period_s`` if the
+    config sets it, else from this period; one that differs from ``period_s`` makes their
+    step refuse the run with an error naming both periods.
+    """
+    if period_s is None:
+        return config
+    return dataclasses.replace(
+        config, simulation=dataclasses.replace(config.simulation, period_s=period_s))
+
+
 def run(args: argparse.Namespace) -> int:
     if not 0 < args.duration <= 3600:
         raise ValueError(f"--duration {args.duration}: must be in (0, 3600] s")
-    config = load_config(args.config)
+    config = with_period(load_config(args.config), args.period)
     names = _controllers(args.controllers, args.arithmetic)
     factories: dict[str, Any] = {"float": None}
     if args.arithmetic == "fixed":
