@@ -36,7 +36,8 @@ def cia402_node(port: FramePort, *, arm: ArmSettings = ArmSettings(),
 
     Args:
         arm: plant, initial condition, encoders (as the rtloop profile's).
-        node: loop settings; lockstep steps ``period_s`` per SYNC.
+        node: loop settings; lockstep steps one communication cycle (0x1006, as the host
+            wrote it; ``period_s`` until it has) per SYNC.
         faults: fault injection (kinds of :data:`CIA402_FAULT_KINDS`).
         node_ids: the three drives' node IDs (joint 1, 2, 3).
         eds: the drives' EDS (default: the project's).
@@ -50,7 +51,8 @@ def cia402_node(port: FramePort, *, arm: ArmSettings = ArmSettings(),
         floor_s=LOCKSTEP_WATCHDOG_S if node.lockstep else 0.0)
 
     def make(start_s: float) -> Cia402ArmDevice:
-        return Cia402ArmDevice(cfg, arm, node.period_s, start_s, node_ids, eds, watchdog)
+        return Cia402ArmDevice(cfg, arm, node.period_s, start_s, node_ids, eds, watchdog,
+                               cycle_from_od=node.lockstep)
 
     return FirmwareNode(make, port, node, faults)
 

@@ -143,6 +143,10 @@ class Axis:
         return bool(self.node.nmt.state == "OPERATIONAL")
 
     # --- object access ----------------------------------------------------------------------
+    def cycle_period_us(self) -> int:
+        """The communication cycle period 0x1006 the host wrote, us (0: not set)."""
+        return self._value(w.CYCLE_PERIOD)
+
     def _value(self, index: int, subindex: int = 0) -> int:
         obj = self.node.object_dictionary[index]
         if not isinstance(obj, canopen.objectdictionary.ODVariable):
@@ -348,7 +352,7 @@ class Axis:
             self._armed = True
             self._last_sync_s = self._last_heartbeat_s = now_s
             return
-        period_us = self._value(w.CYCLE_PERIOD)
+        period_us = self.cycle_period_us()
         if period_us:
             limit = max(self.settings.sync_loss_periods * period_us * 1e-6,
                         self.settings.floor_s)

@@ -46,7 +46,7 @@ class Cia402ArmDevice:
 
     def __init__(self, config: Config, arm: ArmSettings, period_s: float, start_s: float,
                  node_ids: tuple[int, ...] = DEFAULT_NODE_IDS, eds: str | Path | None = None,
-                 axis: AxisSettings = AxisSettings()) -> None:
+                 axis: AxisSettings = AxisSettings(), cycle_from_od: bool = False) -> None:
         if not (math.isfinite(period_s) and period_s > 0.0):
             raise ValueError(f"period_s = {period_s!r}: expected a period > 0 s")
         if len(node_ids) != 3 or len(set(node_ids)) != 3:
@@ -66,6 +66,9 @@ class Cia402ArmDevice:
         self._sync_pending = False
         self._rx_cache: tuple[tuple[int, ...], frozenset[int]] | None = None
         self.steps = 0
+        # lockstep: a SYNC is one communication cycle of the host's loop, the period it wrote
+        # to 0x1006, so the plant period is declared once (the host's cycle_us)
+        self.cycle_from_od = cycle_from_od
         self._measure()
 
     # --- Device protocol ------------------------------------------------------------------
@@ -121,6 +124,9 @@ class Cia402ArmDevice:
             plant.hold(torques)
         elif not plant.brake_engaged:
             plant.engage_brake()
+        if self.cycle_from_od:
+            period_us = self.axes[0].cycle_period_us()
+            dt_s = period_us * 1e-6 if period_us else dt_s
         plant.advance_to(plant.t_s + dt_s)
         self.steps += 1
         self._measure()
