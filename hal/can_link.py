@@ -147,23 +147,7 @@ class CanLink:
             self.log = FrameLog(s.log_path, channel)
 
     def _lock_port(self, port: str) -> None:
-        """Take the exclusive lock of a serial port before anything is written to it."""
-        try:
-            fd = os.open(port, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
-        except OSError as exc:
-            raise can_error(self.description, FaultKind.OPEN_FAILED,
-                            f"cannot open the serial port {port!r}: {exc.strerror}") from exc
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
-            os.close(fd)
-            if exc.errno in (errno.EWOULDBLOCK, errno.EACCES):
-                raise can_error(self.description, FaultKind.OPEN_FAILED,
-                                f"the serial port {port!r} is in use by another host (it is "
-                                "locked): one host drives a device at a time") from None
-            raise can_error(self.description, FaultKind.OPEN_FAILED,
-                            f"cannot lock the serial port {port!r}: {exc.strerror}") from exc
-        self._lock_fd = fd
+        self._lock_fd = lock_serial_port(port, self.description)
 
     def _unlock_port(self) -> None:
         fd, self._lock_fd = self._lock_fd, None
@@ -245,6 +229,32 @@ class CanLink:
         if msg.is_error_frame:
             kind, detail = describe_error_frame(msg.arbitration_id, bytes(msg.data))
             raise can_error(self.description, kind, detail)
+
+
+def lock_serial_port(port: str, description: str) -> int:
+    """Open ``port`` and take its exclusive lock before anything is written to it.
+
+    Returns the descriptor that holds the lock (closing it releases the lock); raises
+    OPEN_FAILED naming the port if it is missing or another host holds it. python-can opens
+    its own descriptor afterwards: an flock is per open file description, so only a second
+    host's lock attempt conflicts.
+    """
+    try:
+        fd = os.open(port, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+    except OSError as exc:
+        raise can_error(description, FaultKind.OPEN_FAILED,
+                        f"cannot open the serial port {port!r}: {exc.strerror}") from exc
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as exc:
+        os.close(fd)
+        if exc.errno in (errno.EWOULDBLOCK, errno.EACCES):
+            raise can_error(description, FaultKind.OPEN_FAILED,
+                            f"the serial port {port!r} is in use by another host (it is "
+                            "locked): one host drives a device at a time") from None
+        raise can_error(description, FaultKind.OPEN_FAILED,
+                        f"cannot lock the serial port {port!r}: {exc.strerror}") from exc
+    return fd
 
 
 class SlcanLine:

@@ -13,6 +13,7 @@ the abort code.
 
 from __future__ import annotations
 
+import os
 import queue
 from collections.abc import Callable
 from pathlib import Path
@@ -23,6 +24,7 @@ import canopen
 from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
 from canopen.sdo.base import SdoVariable
 
+from rtloop.hal.can_link import lock_serial_port
 from rtloop.hal.cia402_faults import Cia402Fault, Cia402TimeoutError, cia402_error
 from rtloop.hal.cia402_settings import Cia402Settings
 from rtloop.hal.errors import HalError
@@ -48,6 +50,7 @@ class Cia402Bus:
         self.frames: queue.SimpleQueue[Frame] = queue.SimpleQueue()
         self.network: canopen.Network | None = None
         self.nodes: dict[int, canopen.RemoteNode] = {}
+        self._lock_fd: int | None = None
 
     # --- lifecycle ---------------------------------------------------------------------
     def open(self) -> None:
@@ -65,9 +68,15 @@ class Cia402Bus:
         kwargs: dict[str, Any] = {"interface": s.scheme, "channel": s.channel}
         if s.scheme == "slcan":
             kwargs.update(bitrate=s.bitrate, tty_baudrate=s.tty_baudrate)
+            try:  # one host per adapter, as the rtloop profile (hal.can_link)
+                self._lock_fd = lock_serial_port(s.channel, self.description)
+            except HalError as exc:
+                raise cia402_error(self.description, Cia402Fault.OPEN_FAILED, None,
+                                   str(exc).split(": ", 1)[-1]) from None
         try:
             bus = can.Bus(**kwargs)
         except (can.CanError, OSError, ValueError) as exc:
+            self._unlock()
             raise cia402_error(self.description, Cia402Fault.OPEN_FAILED, None,
                                f"cannot open the bus: {exc}") from exc
         network = canopen.Network(bus)
@@ -86,11 +95,18 @@ class Cia402Bus:
     def close(self) -> None:
         """Stop the receive thread and shut the bus; never raises (the bus may be gone)."""
         network, self.network = self.network, None
-        if network is not None:
-            try:
+        try:
+            if network is not None:
                 network.disconnect()
-            except (can.CanError, OSError, ValueError, RuntimeError):
-                pass
+        except (can.CanError, OSError, ValueError, RuntimeError):
+            pass
+        finally:
+            self._unlock()
+
+    def _unlock(self) -> None:
+        fd, self._lock_fd = self._lock_fd, None
+        if fd is not None:
+            os.close(fd)  # releases the port's flock
 
     def _on_frame(self, can_id: int, data: bytearray, timestamp: float) -> None:
         self.frames.put(Frame(can_id, bytes(data), self.now()))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 
 import can
@@ -90,3 +91,18 @@ def test_close_never_raises_when_the_bus_is_already_gone(monkeypatch: pytest.Mon
     link.close()
     assert link.close_error is not None and "Could not close" in link.close_error
     link.close()  # idempotent
+
+
+def test_the_cia402_backend_locks_its_slcan_port_too(pty_port: str) -> None:
+    from rtloop.hal.cia402_bus import Cia402Bus
+    from rtloop.hal.cia402_faults import Cia402LinkError
+    from rtloop.hal.cia402_settings import parse_cia402_url
+
+    first = _link(f"slcan://{pty_port}")
+    first.open()
+    try:
+        settings = parse_cia402_url(split_url(f"slcan://{pty_port}?profile=cia402"))
+        with pytest.raises(Cia402LinkError, match="in use by another host"):
+            Cia402Bus(settings, "cia402", time.monotonic).open()
+    finally:
+        first.close()
