@@ -17,7 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from rtloop.hal.wire.busload import (AGV_BUS, ARM_BUS, BUDGET_FRACTION, BusConfig, BusLoad,
+from rtloop.hal.wire.busload import (AGV_BUS, ARM_BUS, BUDGET_FRACTION, CIA402_CYCLE,
+                                     CIA402_PERIOD_US, BusConfig, BusLoad, canopen_fraction,
                                      bus_load, frame_bits)
 from rtloop.hal.wire.layout import BITRATE_BPS, FRAMES
 
@@ -64,7 +65,17 @@ class Claim:
         return found[0]
 
 
+CIA402_1MS = canopen_fraction(CIA402_CYCLE, 1000)
+CIA402_DEFAULT = canopen_fraction(CIA402_CYCLE, CIA402_PERIOD_US)
+
 CLAIMS = (
+    Claim("README.md",
+          r"cia402 cycle / worst cycle at 1 ms and at (\d+\.\d+) ms \| " + PCT + r" \(" + PCT
+          + r"\); (\d+) % / (\d+) %, " + PCT + r" / " + PCT + r" \|",
+          lambda: (f"{CIA402_PERIOD_US / 1000:g}", pct(ARM.average_fraction),
+                   pct(ARM.worst_slot_fraction), f"{CIA402_1MS[0] * 100:.0f}",
+                   f"{CIA402_1MS[1] * 100:.0f}", pct(CIA402_DEFAULT[0]),
+                   pct(CIA402_DEFAULT[1]))),
     Claim("README.md",
           r"busload`: arm " + PCT + r" \(worst 1 ms slot " + PCT + r"\),\s+AGV " + PCT
           + r" \(" + PCT + r"\), both within the (\d+) % budget",
