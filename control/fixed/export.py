@@ -2,8 +2,10 @@
 
 The C header holds what a port needs: wire scales, Q formats, each gain as its raw
 int32 with its fraction bits, and for each product of the steps the constant, its
-right shift and its rounding half (``(a * b + HALF) >> SHIFT`` in int64_t), plus the
-cos table on request. Pure text generation: printing is the tool's job.
+right shift and its rounding half (``(a * b + HALF) >> SHIFT`` in int64_t), the cos
+table (the C library, ``firmware_c/``, needs it: the tool always includes it), and, given
+the wire's units (:class:`WireUnits`), the constants of the wire <-> controller unit
+conversions. Pure text generation: printing is the tool's job.
 """
 
 from __future__ import annotations
@@ -11,11 +13,42 @@ from __future__ import annotations
 import json
 import math
 import re
+from dataclasses import dataclass
 from typing import Any
 
 from rtloop.control.fixed.bounds import cos_error, worst_case
 from rtloop.control.fixed.controllers import FixedAPD, FixedPID, Term
-from rtloop.control.fixed.derive import Derivation
+from rtloop.control.fixed.derive import Constant, Derivation, make_constant
+
+
+@dataclass(frozen=True)
+class WireUnits:
+    """The wire's units (from the DBC; control/ is pure, so the caller passes them in)."""
+
+    velocity_rad_s_per_lsb: float   # JOINTn_STATE.Velocity scale
+    torque_nm_per_lsb: float        # TORQUE_CMD.TorqueN scale
+    counts_per_rev: int             # JOINTn_STATE.Position: encoder counts per revolution
+
+
+def wire_conversions(d: Derivation, wire: WireUnits) -> dict[str, Constant]:
+    """The four factors between wire LSBs and controller units, each an int32 constant.
+
+    Each conversion is ``(raw * x + half) >> frac_bits`` (round half up, int64), then
+    saturated to the target word: the position (wire counts <-> controller counts), the
+    velocity (0.001 rad/s <-> counts/s Q.V) and the torque (0.1 N m <-> torque units).
+    """
+    r, v_bits, unit = d.rad_per_count, d.fmt("velocity").frac_bits, d.fixed.torque_unit_nm
+    counts = d.fixed.counts_per_rev / wire.counts_per_rev
+    velocity = wire.velocity_rad_s_per_lsb * 2**v_bits / r
+    torque = unit / wire.torque_nm_per_lsb
+    rows = (("wire.position_to_counts", counts, "controller counts/wire count"),
+            ("wire.counts_to_position", 1.0 / counts, "wire counts/controller count"),
+            ("wire.velocity_to_qv", velocity, "velocity LSB/wire LSB"),
+            ("wire.qv_to_velocity", 1.0 / velocity, "wire LSB/velocity LSB"),
+            ("wire.torque_to_units", 1.0 / torque, "torque units/wire LSB"),
+            ("wire.units_to_torque", torque, "wire LSB/torque unit"))
+    return {name: make_constant(name, value, what, d.fixed.min_constant_bits, d.source)
+            for name, value, what in rows}
 
 
 def _terms(d: Derivation) -> dict[str, Term]:
@@ -99,7 +132,12 @@ def _c_name(name: str) -> str:
     return "RTLOOP_" + re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_").upper()
 
 
-def render_c(d: Derivation, with_table: bool = False) -> str:
+def render_c(d: Derivation, with_table: bool = True, wire: WireUnits | None = None) -> str:
+    """The C header: every macro firmware_c/include/rtloop_fixed_params.h reads.
+
+    ``with_table`` (the default) appends the cos table, ``static const``: include the header
+    in one translation unit. ``wire`` adds the unit-conversion constants (RTLOOP_WIRE_*).
+    """
     r = report(d)
     out = [f"/* rtloop fixed-point constants, generated from {r['source']}.",
            f" * Rounding: {r['rounding']}. */", "#pragma once", "#include <stdint.h>", "",
@@ -121,6 +159,11 @@ def render_c(d: Derivation, with_table: bool = False) -> str:
     out += [f"#define {_c_name(f'setpoint_{i}')} ({q})" for i, q in enumerate(d.setpoint_counts)]
     out += [f"#define {_c_name(f'torque_limit_{i}')} ({q})"
             for i, q in enumerate(d.torque_limit_units)]
+    if wire is not None:
+        out.append(f"#define RTLOOP_WIRE_COUNTS_PER_REV {wire.counts_per_rev}")
+        for k, c in wire_conversions(d, wire).items():
+            out.append(f"#define {_c_name(k)} ({c.raw})  /* {c.value:.9g} {c.unit} */")
+            out.append(f"#define {_c_name(k + '_shift')} {c.fmt.frac_bits}")
     if with_table:
         vals = d.cos_table.values
         rows = [", ".join(str(v) for v in vals[i:i + 8]) for i in range(0, len(vals), 8)]

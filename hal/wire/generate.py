@@ -1,7 +1,9 @@
 """Generate the DBC-free layout table ``hal/wire/_dbc_table.py`` from ``rtloop.dbc``.
 
-Usage: ``python -m rtloop.hal.wire.generate [--check]``. ``--check`` writes nothing and exits 1 if
-the committed table differs from what the DBC gives (tests do the same check).
+Usage: ``python -m rtloop.hal.wire.generate [--check] [--c HEADER]``. ``--check`` writes nothing
+and exits 1 if the committed table differs from what the DBC gives (tests do the same check).
+``--c HEADER`` writes (or, with ``--check``, checks) the C header of the same rows instead
+(:mod:`hal.wire.generate_c`; the committed one is ``firmware_c/include/rtloop_wire.h``).
 
 This is the only runtime-package module that imports cantools; the hot path imports the
 generated table, so importing ``hal.wire`` never loads cantools. The generator also enforces
@@ -18,6 +20,7 @@ import importlib.resources
 import pprint
 import sys
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import cantools
@@ -144,10 +147,25 @@ def frame_row(db: Database, msg: Message) -> dict[str, Any]:
     }
 
 
+def rows_of(db: Database) -> list[dict[str, Any]]:
+    """The checked rows of every frame, by frame ID."""
+    return [frame_row(db, m) for m in sorted(db.messages, key=lambda m: m.frame_id)]
+
+
+def render_c(db: Database) -> str:
+    """The text of the C header (``firmware_c/include/rtloop_wire.h``)."""
+    from rtloop.hal.wire.generate_c import render as render_header
+    assert db.dbc is not None
+    tables = {str(name): {int(v): str(label) for v, label in table.items()}
+              for name, table in db.dbc.value_tables.items()}
+    return render_header(rows_of(db), tables, str(db.version),
+                         int(db.dbc.attributes["Baudrate"].value))
+
+
 def render(db: Database) -> str:
     """The full text of the generated table module."""
     assert db.dbc is not None
-    rows = [frame_row(db, m) for m in sorted(db.messages, key=lambda m: m.frame_id)]
+    rows = rows_of(db)
     all_ids = [(r["name"], c, d) for r in rows for c, d in enumerate(r["data_ids"])]
     for counter in range(16):
         column = [d for _, c, d in all_ids if c == counter]
@@ -172,7 +190,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rtloop.hal.wire.generate", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--check", action="store_true", help="only check, exit 1 if stale")
+    parser.add_argument("--c", metavar="HEADER", help="the C header instead of the Python table")
     args = parser.parse_args(argv)
+    if args.c is not None:
+        return _write_or_check(Path(args.c), render_c(load_dbc()), args.check)
     text = render(load_dbc())
     current = TABLE_PATH.read_text() if TABLE_PATH.is_file() else ""
     if args.check:
@@ -181,6 +202,16 @@ def main(argv: list[str] | None = None) -> int:
     with importlib.resources.as_file(TABLE_PATH) as real:
         real.write_text(text)
     print(f"written {TABLE_PATH}", file=sys.stderr)
+    return 0
+
+
+def _write_or_check(path: Path, text: str, check: bool) -> int:
+    current = path.read_text() if path.is_file() else ""
+    if check:
+        print("up to date" if text == current else f"{path} is stale", file=sys.stderr)
+        return 0 if text == current else 1
+    path.write_text(text)
+    print(f"written {path}", file=sys.stderr)
     return 0
 
 
