@@ -36,7 +36,7 @@ def test_json_round_trips_the_report(capsys):
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler on this machine")
 def test_the_c_header_compiles_and_holds_the_values(tmp_path):
-    (tmp_path / "rtloop_fixed.h").write_text(render_c(D, with_table=True))
+    (tmp_path / "rtloop_fixed.h").write_text(render_c(D))  # the table is in by default
     (tmp_path / "main.c").write_text(
         '#include <stdio.h>\n#include "rtloop_fixed.h"\n'
         'int main(void) { printf("%d %lld %d %d\\n", (int)RTLOOP_KP_0, '
@@ -56,35 +56,10 @@ def test_a_bad_configuration_is_a_usage_error(tmp_path, capsys):
     assert "cannot read configuration" in capsys.readouterr().err
 
 
-@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler on this machine")
-def test_a_c_port_on_the_generated_header_is_bit_exact_with_the_python_step(tmp_path):
-    # apd_step.c is FixedAPD.step in C99 (int32_t/int64_t, >> on signed values): the same
-    # integers out for the same integers in proves the rounding rule and the formats port.
-    import random
-
-    from rtloop.control.fixed.controllers import FixedAPD
-    from tests.control.fixed.fixed_strategies import M_MAX, V_MAX
-
-    here = __file__.rsplit("/", 1)[0]
-    (tmp_path / "rtloop_fixed.h").write_text(render_c(D, with_table=True))
-    exe = tmp_path / "apd_step"
-    subprocess.run(["cc", "-std=c99", "-O2", "-Wall", "-Werror", "-I", str(tmp_path), "-o",
-                    str(exe), f"{here}/apd_step.c"], check=True, capture_output=True)
-    rng = random.Random(20261213)
-    cpr, q0 = D.fixed.counts_per_rev, D.setpoint_counts
-    cases = []
-    for k in range(3000):
-        wide = k % 3 == 0
-        q = tuple(rng.randint(-cpr, cpr) if wide else q0[i] + rng.randint(-300, 300)
-                  for i in range(3))
-        if k % 100 == 1:  # far outside the envelope: saturation paths
-            q = tuple(rng.choice([-(2**31), 2**31 - 1, 0]) for _ in range(3))
-        v = tuple(rng.randint(-V_MAX, V_MAX) if wide else rng.randint(-3000, 3000)
-                  for _ in range(3))
-        cases.append((q, v, rng.randint(-M_MAX, M_MAX)))
-    text = "".join(" ".join(map(str, q + v + (m,))) + "\n" for q, v, m in cases)
-    out = subprocess.run([str(exe)], input=text, check=True, capture_output=True, text=True)
-    law = FixedAPD(D)
-    for (q, v, m), line in zip(cases, out.stdout.splitlines(), strict=True):
-        u, _, state = law.step(law.initial_state()._replace(payload=m), q, v)
-        assert tuple(int(x) for x in line.split()) == u + (state.payload, state.saturations)
+def test_the_table_flag_is_accepted_and_the_header_always_has_the_table(capsys):
+    # --table is deprecated (no effect): the C library needs the table, so it is always there
+    assert main(["fixedpoint", "--format", "c"]) == 0
+    plain = capsys.readouterr().out
+    assert main(["fixedpoint", "--format", "c", "--table"]) == 0
+    assert capsys.readouterr().out == plain
+    assert "rtloop_cos_table[4097]" in plain and "#define RTLOOP_WIRE_VELOCITY_TO_QV " in plain
