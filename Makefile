@@ -3,7 +3,7 @@ PYTHON ?= python3.11
 VENV   ?= .venv
 BIN     = $(VENV)/bin
 
-.PHONY: demo test check lint typecheck test-vcan bench clean
+.PHONY: demo test check lint typecheck test-c cross-c test-vcan bench clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -31,6 +31,18 @@ typecheck: $(BIN)/.installed
 	for f in rtloop/*.py control hal agv firmware_sim tools; do \
 	    ln -s "$(CURDIR)/$$f" $(MYPY_TREE)/rtloop/$$(basename $$f); done
 	cd $(MYPY_TREE) && $(abspath $(BIN))/mypy --config-file $(CURDIR)/pyproject.toml -p rtloop
+
+# The drive side in C (firmware_c/): host build with gcc -std=c99 -pedantic -Wall -Wextra
+# -Wconversion -Werror into a shared library, checked bit for bit against Python via ctypes.
+test-c: $(BIN)/.installed
+	@echo "test-c: firmware_c/ with gcc -std=c99 -pedantic -Wall -Wextra -Wconversion -Werror"
+	$(BIN)/python -m pytest -p no:cacheprovider -rs tests/firmware_c
+	$(BIN)/python -m rtloop.hal.wire.generate --check --c firmware_c/include/rtloop_wire.h
+
+# Cortex-M4 cross build with the ziglang package's clang: no FP instruction, code/table sizes.
+cross-c: $(BIN)/.installed
+	$(BIN)/pip install --quiet -e '.[c]'
+	$(BIN)/python firmware_c/cross.py --out build/firmware_c/cortex-m4
 
 # Real SocketCAN tests in a QEMU guest (the host kernel has no CAN); see docs/vcan.md.
 test-vcan: $(BIN)/.installed

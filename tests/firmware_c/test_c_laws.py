@@ -15,7 +15,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rtloop.control.casestudy import SCENARIOS, run_scenario
-from rtloop.control.config import load_config
 from rtloop.control.fixed import make_fixed_regulator
 from rtloop.control.fixed.controllers import FixedAPD, FixedPD, FixedPID, const_term
 from rtloop.control.fixed.derive import make_constant
