@@ -63,6 +63,26 @@ class SimulationConfig:
 
 
 @dataclass(frozen=True)
+class DriveConfig:
+    """``[drive]``: the limits the arm's drive enforces itself, whatever the host commands.
+
+    Hitting a position or velocity limit latches the drive in FAULT with the joint (zero
+    torque, brake on); the torque clamp is ``[robot] torque_limit_nm``. After ENABLE the
+    clamp ramps from 0 to its full value over ``torque_ramp_s`` (0 = no ramp), so the first
+    command of a run (about 3500 N m in Fig. 4) cannot step onto the arm at once.
+
+    position_min_rad / position_max_rad: per-joint travel, rad, finite, min < max.
+    velocity_limit_rad_s: per-joint |qd| limit, rad/s, finite, > 0.
+    torque_ramp_s: ramp time after ENABLE, s, 0..10.
+    """
+
+    position_min_rad: tuple[float, ...]
+    position_max_rad: tuple[float, ...]
+    velocity_limit_rad_s: tuple[float, ...]
+    torque_ramp_s: float
+
+
+@dataclass(frozen=True)
 class Config:
     source: str
     robot: RobotConfig
@@ -70,6 +90,7 @@ class Config:
     tracking: TrackingConfig
     simulation: SimulationConfig
     fixed: Any = None  # control.fixed.FixedConfig: the [fixed] table of the integer controllers
+    drive: DriveConfig | None = None  # [drive]; None = the file has none (no travel limits)
 
 
 class _Table:
@@ -224,5 +245,30 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
 
     top.used.add("fixed")
     fixed = fixed_config_from_dict(data.get("fixed"), source)
+    drive = _drive(top.table("drive")) if "drive" in data else None
+    top.used.add("drive")
     top.finish()
-    return Config(source, robot, controller, tracking, simulation, fixed)
+    return Config(source, robot, controller, tracking, simulation, fixed, drive)
+
+
+#: the widest travel a drive can report: the wire's multi-turn position is +-8 revolutions
+MAX_TRAVEL_RAD = 8 * 2 * math.pi
+#: a joint speed no arm of this size reaches; the wire's velocity range is +-32.767 rad/s
+MAX_SPEED_RAD_S = 1e3
+
+
+def _drive(d: _Table) -> DriveConfig:
+    lo = d.vector("position_min_rad", 3, -MAX_TRAVEL_RAD, MAX_TRAVEL_RAD, "rad")
+    hi = d.vector("position_max_rad", 3, -MAX_TRAVEL_RAD, MAX_TRAVEL_RAD, "rad")
+    for i, (a, b) in enumerate(zip(lo, hi)):
+        if not a < b:
+            raise ConfigError(f"{d.source}: [drive] position_min_rad[{i}] = {a!r} is not below "
+                              f"position_max_rad[{i}] = {b!r}: expected min < max (rad)")
+    drive = DriveConfig(
+        position_min_rad=lo, position_max_rad=hi,
+        velocity_limit_rad_s=d.vector("velocity_limit_rad_s", 3, 0.0, MAX_SPEED_RAD_S, "rad/s",
+                                      lo_open=True),
+        torque_ramp_s=d.number("torque_ramp_s", 0.0, 10.0, "s", default=0.0),
+    )
+    d.finish()
+    return drive

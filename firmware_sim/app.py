@@ -11,7 +11,7 @@ from rtloop.control.config import Config, load_config
 from rtloop.firmware_sim.agv_device import AgvDevice, TruthSink
 from rtloop.firmware_sim.agv_plant import AgvPlant
 from rtloop.firmware_sim.agv_mission import MissionSpec
-from rtloop.firmware_sim.arm_device import ArmDevice, ArmSettings
+from rtloop.firmware_sim.arm_device import ArmDevice, ArmSettings, arm_drive_settings
 from rtloop.firmware_sim.device import FramePort
 from rtloop.firmware_sim.drive import DriveSettings
 from rtloop.firmware_sim.faults import FaultSpec
@@ -30,16 +30,16 @@ def arm_node(port: FramePort, *, arm: ArmSettings = ArmSettings(),
     Args:
         arm: plant, initial condition, encoders.
         drive: drive firmware settings; None = defaults, with the watchdog at 5 ms paced or
-            ``LOCKSTEP_WATCHDOG_S`` in lockstep, and the torque limit of the configuration.
+            ``LOCKSTEP_WATCHDOG_S`` in lockstep, and the limits of the configuration
+            (``arm_drive_settings``: torque limit, [drive] travel, speed and ramp).
         node: loop settings (period, lockstep, duration).
         faults: fault injection.
         config: robot configuration (default: the paper's arm).
     """
     cfg = config if config is not None else load_config()
     if drive is None:
-        limit = tuple(cfg.robot.torque_limit_nm)
-        drive = DriveSettings(watchdog_s=LOCKSTEP_WATCHDOG_S if node.lockstep else 0.005,
-                              torque_limit_nm=(limit[0], limit[1], limit[2]))
+        drive = arm_drive_settings(
+            cfg, watchdog_s=LOCKSTEP_WATCHDOG_S if node.lockstep else 0.005)
     settings = drive
 
     def make(start_s: float) -> ArmDevice:

@@ -5,17 +5,30 @@ HOST_HEARTBEAT in; JOINT1..3_STATE (cyclic), ARM_HEARTBEAT and ARM_FAULT out. Th
 ``firmware_sim.plant.ArmPlant`` (RK4 under a held torque) stepped by a fixed period; the
 holding brake is on whenever the drive is not ACTIVE, as in ``sim://``. Positions are
 quantised by the encoder (``counts_per_rev``) and velocities saturate at the wire range.
+
+Limits (``DriveSettings``): the drive checks every sample it measures, in ARMED and ACTIVE,
+against ``position_min_rad .. position_max_rad`` and ``velocity_limit_rad_s``; the first
+joint out of range latches FAULT (POSITION_LIMIT, or ``VELOCITY_LIMIT_CODE`` for a speed) on
+that joint's channel, and the ARM_FAULT report goes out before the state frames that carry
+the Fault bit, so a host names the fault, not only the bit. The torque ramp after ENABLE
+(``torque_ramp_s``) runs on plant time, counted in the device's own steps.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from rtloop.control.casestudy import initial_offset_rad
 from rtloop.control.config import Config
 from rtloop.firmware_sim.device import Frame, TxCounters
-from rtloop.firmware_sim.drive import ArmDrive, DriveDevice, DriveSettings
+from rtloop.firmware_sim.drive import (
+    VELOCITY_LIMIT_CODE,
+    ArmDrive,
+    DriveDevice,
+    DriveSettings,
+)
 from rtloop.firmware_sim.encoder import JointSensor
 from rtloop.firmware_sim.plant import ArmPlant
 from rtloop.hal.wire import (
@@ -91,6 +104,28 @@ class ArmSettings:
         return q0
 
 
+def arm_drive_settings(config: Config, **firmware: Any) -> DriveSettings:
+    """The arm drive's settings: its limits from ``config`` (``[robot] torque_limit_nm`` and
+    the ``[drive]`` table, if any), the rest (watchdog, counters ...) from ``firmware``.
+
+    One place turns the configuration the host's controller reads into the drive's limits,
+    so ``rtloop firmware --config FILE`` and ``rtloop run --config FILE`` agree.
+    """
+    lim = config.robot.torque_limit_nm
+    limits: dict[str, Any] = {"torque_limit_nm": (lim[0], lim[1], lim[2])}
+    d = config.drive
+    if d is not None:
+        limits.update(position_min_rad=_three(d.position_min_rad),
+                      position_max_rad=_three(d.position_max_rad),
+                      velocity_limit_rad_s=_three(d.velocity_limit_rad_s),
+                      torque_ramp_s=d.torque_ramp_s)
+    return DriveSettings(**(limits | firmware))
+
+
+def _three(v: tuple[float, ...]) -> tuple[float, float, float]:
+    return (v[0], v[1], v[2])
+
+
 class ArmDevice(DriveDevice):
     """Drive + plant + encoders of the 3-joint arm as one bus device (see the module doc)."""
 
@@ -112,24 +147,57 @@ class ArmDevice(DriveDevice):
         self._tx = TxCounters()
         self._pos_limit_rad = _POS.raw_max * math.tau / arm.counts_per_rev
         self.steps = 0
+        self._active_s = 0.0             # plant time in ACTIVE since the last ENABLE
+        self._enabled_at = math.nan      # the drive's enabled_s that _active_s counts from
+        self._ramp_limited = (False, False, False)
 
     def step(self, dt_s: float, now_s: float) -> None:
         plant, drive = self.plant, self.drive
         if drive.state is NodeState.ACTIVE:
             if plant.brake_engaged:
                 plant.release_brake()
-            plant.hold(drive.torque_nm(now_s))
-        elif not plant.brake_engaged:
-            plant.engage_brake()
+            if drive.enabled_s != self._enabled_at:     # a new ENABLE: the ramp restarts
+                self._enabled_at, self._active_s = drive.enabled_s, 0.0
+            # the clamp this step is the ramp's value at its end (the first step gets dt/ramp)
+            self._active_s += dt_s
+            torque, cut = drive.ramped_outputs(now_s, self._active_s)
+            self._ramp_limited = (cut[0], cut[1], cut[2])
+            plant.hold(torque)
+        else:
+            self._ramp_limited = (False, False, False)
+            if not plant.brake_engaged:
+                plant.engage_brake()
         plant.advance_to(plant.t_s + dt_s)
         self.steps += 1
+
+    def _check_limits(self, q: tuple[float, ...], qd: tuple[float, ...]) -> None:
+        """Latch the first exceeded position or velocity limit (ARMED and ACTIVE only)."""
+        drive = self.drive
+        if drive.state not in (NodeState.ARMED, NodeState.ACTIVE):
+            return
+        st = drive.settings
+        now = drive.start_s + self.plant.t_s
+        for j in range(3):
+            if not st.position_min_rad[j] <= q[j] <= st.position_max_rad[j]:
+                drive.raise_limit_fault(
+                    FaultCode.POSITION_LIMIT, j + 1,
+                    f"POSITION_LIMIT on joint {j + 1}: {q[j]:.4f} rad outside "
+                    f"{st.position_min_rad[j]:g} .. {st.position_max_rad[j]:g}", now)
+                return
+            if abs(qd[j]) > st.velocity_limit_rad_s[j]:
+                drive.raise_limit_fault(
+                    VELOCITY_LIMIT_CODE, j + 1,
+                    f"VELOCITY_LIMIT on joint {j + 1}: |{qd[j]:.4f}| rad/s above "
+                    f"{st.velocity_limit_rad_s[j]:g}", now)
+                return
 
     def cyclic_frames(self) -> list[Frame]:
         q, qd = self.sensor.measure(self.plant.q, self.plant.qd)
         drive = self.drive
+        self._check_limits(q, qd)
         enabled = drive.torque_enabled
         fault = drive.state in (NodeState.FAULT, NodeState.ESTOP)
-        frames = []
+        frames = drive.take_frames()     # a fault latched now is reported before the states
         lim = self._pos_limit_rad
         for j, frame_id in enumerate(JOINT_STATE_IDS):
             pos = q[j]
@@ -139,7 +207,7 @@ class ArmDevice(DriveDevice):
             vel = min(max(qd[j], _VEL.minimum), _VEL.maximum)
             frames.append((frame_id, encode_joint_state(
                 j + 1, pos, vel, self._tx.take(frame_id), torque_enabled=enabled,
-                torque_limited=drive.torque_limited[j], fault=fault,
+                torque_limited=drive.torque_limited[j] or self._ramp_limited[j], fault=fault,
                 counts_per_rev=self.arm.counts_per_rev)))
         return frames
 

@@ -21,6 +21,17 @@ data ID is a bad CRC), heartbeats, CONTROL frames and remote frames never feed i
 fresh command arrives for ``watchdog_s``, the outputs are zero from that instant
 (:meth:`outputs` checks the deadline itself) and the next :meth:`tick` latches FAULT with
 WATCHDOG_TIMEOUT. Outside ACTIVE the outputs are zero (and the arm's holding brake is on).
+
+Limits (the arm's, ``DriveSettings``): the torque clamp ``torque_limit_nm`` ramps from 0 to
+its full value over ``torque_ramp_s`` after ENABLE (:func:`ramp_scale`; the device counts the
+time in its own control periods, so lockstep runs stay deterministic); a measured position
+outside ``position_min_rad .. position_max_rad`` latches FAULT with POSITION_LIMIT on that
+joint, a measured |velocity| above ``velocity_limit_rad_s`` latches FAULT with
+``VELOCITY_LIMIT_CODE`` on that joint (checked by ``ArmDevice`` in ARMED and ACTIVE).
+
+CONTROL frames: a request is taken only with a valid CRC and a fresh alive counter, except
+ESTOP, which is taken with any counter (a repeated or out-of-sequence counter, e.g. from a
+second sender such as ``rtloop estop``): a stop is never refused for its counter.
 """
 
 from __future__ import annotations
@@ -55,6 +66,19 @@ _HB = frame_spec("ARM_HEARTBEAT")
 _FAULT = frame_spec("ARM_FAULT")
 LATCHED = frozenset({NodeState.FAULT, NodeState.ESTOP})
 MAX_EVENTS = 10_000
+#: the fault code of an exceeded velocity limit: the DBC's FaultCode table has no
+#: VELOCITY_LIMIT yet (changing the DBC is a later step), so it is reported as a
+#: DRIVE_FAULT on the joint's channel; the drive's own event log names VELOCITY_LIMIT
+VELOCITY_LIMIT_CODE = FaultCode.DRIVE_FAULT
+_INF3 = (math.inf, math.inf, math.inf)
+
+
+def ramp_scale(since_enable_s: float, ramp_s: float) -> float:
+    """The fraction of the torque clamp allowed ``since_enable_s`` after ENABLE: a linear
+    ramp from 0 to 1 over ``ramp_s`` (1 at once for ``ramp_s`` = 0)."""
+    if ramp_s <= 0.0 or since_enable_s >= ramp_s:
+        return 1.0
+    return max(0.0, since_enable_s / ramp_s)
 
 
 @dataclass(frozen=True)
@@ -72,6 +96,12 @@ class DriveSettings:
         host_heartbeat_s: HOST_HEARTBEAT_LOST after this long without a valid host
             heartbeat while ARMED or ACTIVE; None = not monitored.
         boot_s: time spent in INIT after start, s.
+        torque_ramp_s: after ENABLE the arm's clamp grows linearly from 0 to
+            ``torque_limit_nm`` over this time, s (0 = no ramp).
+        position_min_rad, position_max_rad: the arm's per-joint travel, rad (-inf/inf =
+            none); leaving it latches POSITION_LIMIT on the joint.
+        velocity_limit_rad_s: the arm's per-joint |qd| limit, rad/s (inf = none); above it
+            latches ``VELOCITY_LIMIT_CODE`` on the joint.
     """
 
     watchdog_s: float = 0.005
@@ -83,6 +113,10 @@ class DriveSettings:
     heartbeat_period_s: float = _HB.cycle_ms / 1000.0
     heartbeat_offset_s: float = _HB.offset_ms / 1000.0
     fault_repeat_s: float = _FAULT.min_gap_ms / 1000.0
+    torque_ramp_s: float = 0.0
+    position_min_rad: tuple[float, float, float] = (-math.inf, -math.inf, -math.inf)
+    position_max_rad: tuple[float, float, float] = _INF3
+    velocity_limit_rad_s: tuple[float, float, float] = _INF3
 
     def __post_init__(self) -> None:
         _positive("watchdog_s", self.watchdog_s, "s")
@@ -102,6 +136,28 @@ class DriveSettings:
             raise ValueError(f"boot_s = {self.boot_s!r}: expected a time >= 0 s")
         for name in ("heartbeat_period_s", "fault_repeat_s"):
             _positive(name, getattr(self, name), "s")
+        ramp = self.torque_ramp_s
+        if isinstance(ramp, bool) or not isinstance(ramp, (int, float)) \
+                or not (math.isfinite(ramp) and ramp >= 0.0):
+            raise ValueError(f"torque_ramp_s = {self.torque_ramp_s!r}: expected a time >= 0 s "
+                             "(0 = no ramp)")
+        self._check_travel()
+
+    def _check_travel(self) -> None:
+        lo, hi, vel = self.position_min_rad, self.position_max_rad, self.velocity_limit_rad_s
+        for name, v in (("position_min_rad", lo), ("position_max_rad", hi),
+                        ("velocity_limit_rad_s", vel)):
+            if len(v) != N_JOINTS or not all(isinstance(x, (int, float))
+                                             and not isinstance(x, bool) and not math.isnan(x)
+                                             for x in v):
+                raise ValueError(f"{name} = {v!r}: expected three numbers (inf for none)")
+        for j in range(N_JOINTS):
+            if not lo[j] < hi[j]:
+                raise ValueError(f"position_min_rad[{j}] = {lo[j]!r} is not below "
+                                 f"position_max_rad[{j}] = {hi[j]!r}: expected min < max")
+            if not vel[j] > 0.0:
+                raise ValueError(f"velocity_limit_rad_s[{j}] = {vel[j]!r}: expected > 0 rad/s "
+                                 "(inf for none)")
 
 
 @dataclass(frozen=True)
@@ -155,6 +211,14 @@ ARM_PROFILE = DriveProfile("ARM_DRIVE", "TORQUE_CMD",
 AGV_PROFILE = DriveProfile("AGV_DRIVE", "WHEEL_CMD", _wheel_speeds, N_WHEELS,
                            frame_spec("WHEEL_CMD").signal("LeftSpeed").maximum,
                            "speed_limit_m_s", "m/s")
+
+
+def _is_estop(data: bytes) -> bool:
+    """True if a CRC-valid CONTROL payload requests ESTOP (whatever its target)."""
+    try:
+        return decode_control(data).request is ControlRequest.ESTOP
+    except ValueError:
+        return False
 
 
 def _positive(name: str, value: float, unit: str) -> None:
@@ -241,6 +305,7 @@ class DriveUnit:
         self._next_hb_s = start_s + settings.heartbeat_offset_s
         self._next_fault_s = math.inf
         self._limit = tuple(min(x, profile.output_max) for x in lim)
+        self.enabled_s = math.nan          # when ACTIVE was last entered (drive clock)
 
     # -- inputs ---------------------------------------------------------------------------
     def on_frame(self, arbitration_id: int, data: bytes, now_s: float) -> bool:
@@ -299,7 +364,10 @@ class DriveUnit:
             self.raise_fault(FaultCode.COUNTER_ERROR, 0, now_s)
 
     def _on_control(self, data: bytes, now_s: float) -> None:
-        if self._ctl_rx.check(data) not in FRESH:
+        status = self._ctl_rx.check(data)
+        if status not in FRESH and not (status is not E2EStatus.ERROR and _is_estop(data)):
+            # a bad CRC, or a repeated or out-of-sequence request (a replay, a second
+            # sender) is not taken; an ESTOP with a valid CRC always is
             self.counts.controls_bad_e2e += 1
             return
         try:
@@ -335,6 +403,7 @@ class DriveUnit:
         if target is NodeState.ARMED:
             self._host_seen_s = now_s
         if target is NodeState.ACTIVE:
+            self.enabled_s = now_s
             self._cmd_rx.reset()
             self._crc_score = self._seq_score = 0
             self._deadline_s = now_s + self.settings.watchdog_s
@@ -414,6 +483,32 @@ class DriveUnit:
         if self.state is NodeState.ACTIVE and now_s <= self._deadline_s:
             return self._held
         return (0.0,) * self._n
+
+    def ramped_outputs(self, now_s: float,
+                       since_enable_s: float) -> tuple[tuple[float, ...], tuple[bool, ...]]:
+        """:meth:`outputs` with the clamp scaled by :func:`ramp_scale` ``since_enable_s``
+        after ENABLE (the time as the device counts it); and per output, True if the ramp
+        cut it."""
+        out = self.outputs(now_s)
+        scale = ramp_scale(since_enable_s, self.settings.torque_ramp_s)
+        if scale >= 1.0:
+            return out, (False,) * self._n
+        lims = tuple(lim * scale for lim in self._limit)
+        ramped = tuple(min(max(u, -lim), lim) for u, lim in zip(out, lims))
+        return ramped, tuple(r != u for r, u in zip(ramped, out))
+
+    def take_frames(self) -> list[Frame]:
+        """The fault frames raised since the last :meth:`tick`, to send now (a device that
+        latches a fault while sampling sends its report before the states that show it)."""
+        out, self._pending = self._pending, []
+        return out
+
+    def raise_limit_fault(self, code: FaultCode, channel: int, what: str, now_s: float) -> None:
+        """Latch FAULT for an exceeded limit (``what`` says which, for the event log)."""
+        if self.state in LATCHED:
+            return
+        self._event(now_s, what)
+        self.raise_fault(code, channel, now_s)
 
     def torque_nm(self, now_s: float) -> tuple[float, ...]:
         """The arm's name for :meth:`outputs`: joint torques, N m."""

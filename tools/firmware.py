@@ -36,7 +36,7 @@ import signal
 import threading
 from pathlib import Path
 from types import FrameType
-from typing import Protocol, TextIO
+from typing import Any, Protocol, TextIO
 
 from rtloop.control.casestudy import SCENARIOS
 from rtloop.control.config import load_config
@@ -50,7 +50,7 @@ from rtloop.firmware_sim.app import (
     arm_node,
     format_report,
 )
-from rtloop.firmware_sim.arm_device import PLANTS, ArmSettings
+from rtloop.firmware_sim.arm_device import PLANTS, ArmSettings, arm_drive_settings
 from rtloop.firmware_sim.device import FramePort
 from rtloop.firmware_sim.drive import DriveSettings
 from rtloop.firmware_sim.faults import GRAMMAR, FaultSpec, parse_fault
@@ -185,12 +185,15 @@ def _agv(args: argparse.Namespace) -> tuple[NodeFactory, str]:
     return make, line
 
 
-def _drive(args: argparse.Namespace, watchdog_s: float,
-           limit: tuple[float, float, float] = (math.inf, math.inf, math.inf)) -> DriveSettings:
-    return DriveSettings(watchdog_s=watchdog_s, torque_limit_nm=limit,
-                         max_delta_counter=args.max_delta_counter,
-                         host_heartbeat_s=None if args.host_heartbeat_ms is None
-                         else args.host_heartbeat_ms / 1e3)
+def _drive_options(args: argparse.Namespace, watchdog_s: float) -> dict[str, Any]:
+    return {"watchdog_s": watchdog_s, "max_delta_counter": args.max_delta_counter,
+            "host_heartbeat_s": None if args.host_heartbeat_ms is None
+            else args.host_heartbeat_ms / 1e3}
+
+
+def _drive(args: argparse.Namespace, watchdog_s: float) -> DriveSettings:
+    """The AGV base's drive settings (its clamp is the vehicle's speed limit)."""
+    return DriveSettings(**_drive_options(args, watchdog_s))
 
 
 def _mode(node: NodeSettings) -> str:
@@ -214,8 +217,8 @@ def _settings(args: argparse.Namespace) -> tuple[ArmSettings, NodeSettings, Driv
     config = load_config(args.config)
     watchdog_s = (args.watchdog_ms / 1e3 if args.watchdog_ms is not None
                   else LOCKSTEP_WATCHDOG_S if args.lockstep else 0.005)
-    lim = config.robot.torque_limit_nm
-    return arm, node, _drive(args, watchdog_s, (lim[0], lim[1], lim[2]))
+    # the limits of --config (torque, [drive] travel, speed, ramp): the drive enforces them
+    return arm, node, arm_drive_settings(config, **_drive_options(args, watchdog_s))
 
 
 def _arm(args: argparse.Namespace) -> tuple[NodeFactory, str]:
