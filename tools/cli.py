@@ -19,12 +19,15 @@ from rtloop.tools.numbers import OneLineParser
 SUBCOMMANDS: dict[str, str] = {
     "agv": "rtloop.tools.agv",
     "casestudy": "rtloop.tools.casestudy",
+    "clear-fault": "rtloop.tools.clear_fault",
+    "estop": "rtloop.tools.estop",
     "export": "rtloop.tools.export",
     "firmware": "rtloop.tools.firmware",
     "fixedpoint": "rtloop.tools.fixedpoint",
     "gains": "rtloop.tools.gains",
     "plot": "rtloop.tools.plot",
     "run": "rtloop.tools.run",
+    "status": "rtloop.tools.status",
 }
 
 EXIT_OK = 0
