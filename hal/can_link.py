@@ -128,7 +128,7 @@ class CanLink:
             # timeout=0: python-can's serial reads never block; recv() waits in select()
             # instead (with its default 1 ms read timeout every poll of an empty port costs
             # 1 ms, which is the whole cycle at 1 kHz)
-            options = dict(bitrate=s.bitrate, tty_baudrate=s.tty_baudrate,
+            options = dict(bitrate=s.bitrate, tty_baudrate=s.tty_baudrate or 115200,  # 0: no UART
                            sleep_after_open=s.open_delay_s, timeout=0)
             self._lock_port(s.channel)
         else:

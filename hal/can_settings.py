@@ -23,7 +23,10 @@ Grammar::
                           receive_own_messages; they are logged, not interpreted) (default 0)
       bitrate             slcan only: CAN bitrate, bit/s, one of 10000 20000 50000 83300
                           100000 125000 250000 500000 750000 1000000 (default 1000000)
-      tty_baudrate        slcan only: serial baud rate, ignored by USB and ptys (default 115200)
+      tty_baudrate        slcan only: serial baud rate of a UART adapter; 0 = the port is not a
+                          UART (a USB CDC adapter, a pty: they ignore the rate) (default
+                          115200, fine for ptys and /dev/ttyACM*; a UART must carry the loop:
+                          check_slcan_line_rate)
       open_delay_s        slcan only: wait after opening the port, s, 0..10 (default 0;
                           boards that reset when the port opens need about 2)
 
@@ -31,10 +34,19 @@ Example: ``slcan:///dev/pts/4?bitrate=1000000&log=out/run.log``.
 
 Parsing does no I/O (not even ``import can``); errors name the option, its value, what is
 expected, and restate this grammar.
+
+Serial line rate: a UART adapter (``/dev/ttyUSB*``, ``/dev/ttyS*``, ``/dev/ttyAMA*``) moves
+each frame as an SLCAN line, ``t`` + 3 id + 1 dlc + 2 x dlc hex digits + ``\r``, 10 bits per
+character. At 1 kHz the arm's TORQUE_CMD alone is 220 kbit/s to the adapter and its three
+JOINTn_STATE 600 kbit/s back, so 115200 baud cannot carry the loop:
+:func:`check_slcan_line_rate` refuses such a port before any I/O, naming the rate it needs.
+Ptys (``/dev/pts/*``) and USB CDC adapters (``/dev/ttyACM*``) ignore the baud rate and are
+never refused; for any other port that is not a UART, say so with ``tty_baudrate=0``.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -124,8 +136,83 @@ def parse_can_url(parsed: ParsedUrl) -> CanSettings:
         log_path=log_path,
         receive_own=bool(o.integer("receive_own", 0, 0, 1, "0 or 1")),
         bitrate=bitrate,
-        tty_baudrate=o.integer("tty_baudrate", 115200, 50, 10**8, "baud"),
+        tty_baudrate=_tty_baudrate(o),
         open_delay_s=o.number("open_delay_s", 0.0, 0.0, 10.0, "s") or 0.0,
     )
     o.finish()
     return s
+
+
+def _tty_baudrate(o: Options) -> int:
+    baud = o.integer("tty_baudrate", 115200, 0, 10**8, "baud, 0 = not a UART")
+    if 0 < baud < 50:
+        raise o.error(f"tty_baudrate={baud}: expected 0 (not a UART: USB CDC, pty) or a UART "
+                      "rate of 50 baud or more")
+    return baud
+
+
+#: serial ports that ignore the baud rate: pseudo-terminals and USB CDC ACM adapters
+#: (CANable-class slcan firmware); a USB-to-UART bridge (/dev/ttyUSB*) is a real UART
+BAUD_IGNORED_PREFIXES = ("/dev/pts/", "/dev/ttyACM", "/dev/tty.usbmodem", "/dev/cu.usbmodem")
+#: UART rates offered in the error (the usual termios ones)
+UART_RATES = (230400, 460800, 500000, 576000, 921600, 1000000, 1500000, 2000000, 3000000)
+#: bits on a UART per SLCAN character: start + 8 data + stop
+BITS_PER_CHAR = 10
+#: characters an adapter answers per transmitted frame ("z" + CR on success)
+ACK_CHARS = 2
+
+
+def slcan_line_chars(dlc: int) -> int:
+    """Characters of one SLCAN data-frame line: t + 3 id + 1 dlc + 2 per byte + CR."""
+    return 1 + 3 + 1 + 2 * dlc + 1
+
+
+def slcan_line_bps(device: str, period_s: float) -> tuple[float, float]:
+    """(host -> adapter, adapter -> host) serial bit/s of the DBC's schedule for ``device``
+    (ARM_DRIVE, AGV_DRIVE), its per-cycle frames at ``period_s`` and the others at their own
+    period (event frames at their minimum gap: the worst case)."""
+    from rtloop.hal.wire import FRAMES
+    from rtloop.hal.wire.busload import bus_config
+
+    config = bus_config(device)
+    out = back = 0.0
+    for f in config.frames:
+        per_s = 1.0 / period_s if f.period_ms == config.slot_ms and not f.event \
+            else 1000.0 / f.period_ms
+        chars = slcan_line_chars(f.length) * per_s
+        if FRAMES[f.name].sender == "HOST":
+            out += chars
+            back += ACK_CHARS * per_s
+        else:
+            back += chars
+    return out * BITS_PER_CHAR, back * BITS_PER_CHAR
+
+
+def baud_ignored(port: str) -> bool:
+    """True if ``port`` (or what its symlink points to) ignores the baud rate."""
+    import os
+    return any(p.startswith(BAUD_IGNORED_PREFIXES) for p in (port, os.path.realpath(port)))
+
+
+def check_slcan_line_rate(settings: CanSettings, device: str, period_s: float) -> None:
+    """Refuse an slcan:// UART whose ``tty_baudrate`` cannot carry ``device``'s frames at
+    ``period_s`` (HalConfigError naming the rate it needs); other ports pass.
+
+    Resolves the port's symlink (``/dev/serial/by-id/...``) to tell a UART from a pty or a
+    USB CDC adapter; nothing is opened.
+    """
+    if settings.scheme != "slcan" or settings.tty_baudrate == 0 or baud_ignored(settings.channel):
+        return
+    out, back = slcan_line_bps(device, period_s)
+    need = max(out, back)
+    if settings.tty_baudrate >= need:
+        return
+    from rtloop.hal.errors import HalConfigError
+    rate = next((r for r in UART_RATES if r >= need), None)
+    hint = f"tty_baudrate={rate}" if rate is not None else "a longer period"
+    raise HalConfigError(
+        f"{settings.description}: tty_baudrate={settings.tty_baudrate} cannot carry a "
+        f"{period_s * 1e3:g} ms loop over this UART: it needs {math.ceil(need)} baud "
+        f"({out / 1e3:.0f} kbit/s of SLCAN lines to the adapter, {back / 1e3:.0f} kbit/s "
+        f"back); use {hint} (the adapter must be set to it too), or tty_baudrate=0 if "
+        "the port is not a UART (USB CDC, pty)")

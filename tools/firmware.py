@@ -15,11 +15,19 @@ READING_HEADS, WHEEL_ODOMETRY, RANGE_SENSOR out; default period 10 ms, the host'
 host configures the watchdogs by SDO: docs/hil-guide.md). Its faults: drop, delay, silent,
 drive-fault (CANopen frames carry no E2E bytes to corrupt or repeat).
 
+Limits: the arm drive enforces --config's torque_limit_nm and [drive] table (travel,
+speed, torque ramp after ENABLE): leaving one latches FAULT with POSITION_LIMIT (or
+DRIVE_FAULT for a speed) on the joint's channel (docs/hil-guide.md).
+--priority N / --cpu N: SCHED_FIFO priority (with mlockall) and CPU of the node loop, as
+`rtloop run` has them; what was applied is printed after the start line.
+
 exit codes: 0 --duration reached, 2 usage/URL/config error, 130 SIGINT, 143 SIGTERM
 (torque is zeroed and the last frames sent in every case).
 
 examples:
   rtloop firmware --slcan-pty --lockstep --scenario fig4
+  rtloop firmware --slcan-pty --scenario fig4 --config examples/paper_arm.toml \\
+      --priority 50 --cpu 1          # paced, SCHED_FIFO on CPU 1; the [drive] limits of FILE
   rtloop firmware --bus socketcan://vcan0 --payload-kg 0 --initial-error-mm 412 \\
       --fault corrupt-crc:every=50 --fault drive-fault:after=10
   rtloop firmware --plant agv --track track.json --slcan-pty --lockstep --seed 3
@@ -34,6 +42,7 @@ import argparse
 import math
 import signal
 import threading
+from dataclasses import replace
 from pathlib import Path
 from types import FrameType
 from typing import Any, Protocol, TextIO
@@ -55,6 +64,7 @@ from rtloop.firmware_sim.device import FramePort
 from rtloop.firmware_sim.drive import DriveSettings
 from rtloop.firmware_sim.faults import GRAMMAR, FaultSpec, parse_fault
 from rtloop.firmware_sim.node import FirmwareNode, NodeSettings
+from rtloop.hal.realtime import NONE, RealtimeOptions, RealtimeSession
 from rtloop.hal.wire import ENCODER_COUNTS_PER_REV
 from rtloop.tools.numbers import Number, integer, non_negative, positive
 
@@ -125,6 +135,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="stop after S seconds, 0 = until SIGINT/SIGTERM (default 0)")
     p.add_argument("--spin-us", type=non_negative("US", "us", 1e5), default=200.0, metavar="US",
                    help="busy-wait tail before each paced deadline (default 200)")
+    p.add_argument("--priority", type=integer("N", "SCHED_FIFO priority, 0 = normal", 0, 99),
+                   default=0, metavar="N",
+                   help="run the node loop under SCHED_FIFO at this priority, with mlockall, "
+                        "0 = normal scheduler (default 0; as `rtloop run --priority`, so a "
+                        "paced drive keeps its watchdog on a loaded host without chrt)")
+    p.add_argument("--cpu", type=integer("N", "CPU number", 0, 4095), metavar="N",
+                   help="pin the node loop to this CPU (default: no pinning; like taskset)")
 
 
 def _q_init(text: str | None) -> tuple[float, float, float] | None:
@@ -194,6 +211,13 @@ def _drive_options(args: argparse.Namespace, watchdog_s: float) -> dict[str, Any
 def _drive(args: argparse.Namespace, watchdog_s: float) -> DriveSettings:
     """The AGV base's drive settings (its clamp is the vehicle's speed limit)."""
     return DriveSettings(**_drive_options(args, watchdog_s))
+
+
+def _realtime(args: argparse.Namespace) -> RealtimeOptions:
+    """--priority / --cpu as RealtimeOptions; neither given = nothing changed (as before)."""
+    asked = bool(args.priority) or args.cpu is not None
+    return replace(NONE, fifo_priority=args.priority or None, cpu=args.cpu,
+                   lock_memory=bool(args.priority), timer_slack_ns=1 if asked else None)
 
 
 def _mode(node: NodeSettings) -> str:
@@ -333,7 +357,10 @@ def _serve(args: argparse.Namespace, make_node: NodeFactory, line: str,
     node = make_node(port, truth)
     try:
         print(f"{line}, faults: {', '.join(args.fault) or 'none'}", flush=True)
-        node.run(stop)
+        with RealtimeSession(_realtime(args)) as rt:
+            for item in rt.items:
+                print(f"real-time {item}", flush=True)
+            node.run(stop)
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)

@@ -33,6 +33,7 @@ from rtloop.hal.report import format_summary
 from rtloop.hal.session import RunSpec, run_session
 from rtloop.hal.sim import arm_from_config
 from rtloop.hal.url import parse_url
+from rtloop.hal.can_settings import CanSettings, check_slcan_line_rate
 from rtloop.tools.numbers import Number, integer, non_negative, positive, vector
 from rtloop.tools.progress import Progress
 
@@ -103,6 +104,8 @@ def run(args: argparse.Namespace) -> int:
     device_period = backend_cls.loop_period_s(settings)  # e.g. CiA 402's 0x1006 (cycle_us)
     period = next(p for p in (args.period, device_period, built_for,
                               config.simulation.period_s) if p is not None)
+    if isinstance(settings, CanSettings):  # a UART adapter's baud rate must carry the loop
+        check_slcan_line_rate(settings, "ARM_DRIVE", period)
     if device_period is not None and abs(period - device_period) > 1e-9:
         raise ValueError(f"--period {period:g} s: the drives of {args.hal} run a "
                          f"{device_period:g} s communication cycle; omit --period, or set "

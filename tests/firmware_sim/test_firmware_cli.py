@@ -56,3 +56,17 @@ def test_duration_run_exits_0_with_report(capsys: pytest.CaptureFixture[str]) ->
     assert out[0].startswith("slcan pty: /dev/pts/")
     assert any("firmware: paced" in line for line in out)
     assert any("IDLE -> FAULT (DRIVE_FAULT, channel 0)" in line for line in out)
+
+
+def test_firmware_priority_and_cpu_are_applied_to_the_node_loop() -> None:
+    import os
+    import subprocess
+    import sys
+    proc = subprocess.run([sys.executable, "-m", "rtloop.tools.cli", "firmware", "--slcan-pty",
+                           "--lockstep", "--duration", "0.3", "--cpu", "0", "--priority", "10"],
+                          capture_output=True, text=True, timeout=60, env=os.environ)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert lines[0].startswith("slcan pty: ") and lines[1].startswith("firmware: ")
+    assert "real-time affinity: on (CPU 0)" in lines
+    assert any(line.startswith("real-time SCHED_FIFO: ") for line in lines)

@@ -1,0 +1,70 @@
+"""An slcan:// UART whose baud rate cannot carry the loop is refused, naming the rate it
+needs; ptys, USB CDC adapters and tty_baudrate=0 are never refused."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from rtloop.hal.can_settings import (
+    check_slcan_line_rate,
+    parse_can_url,
+    slcan_line_bps,
+    slcan_line_chars,
+)
+from rtloop.hal.errors import HalConfigError
+from rtloop.hal.url import split_url
+from rtloop.tools.cli import main
+
+
+def _settings(url: str):
+    return parse_can_url(split_url(url))
+
+
+def test_line_length_and_the_arm_schedule_at_1_khz() -> None:
+    assert slcan_line_chars(8) == 22 and slcan_line_chars(3) == 12
+    out, back = slcan_line_bps("ARM_DRIVE", 0.001)
+    # TORQUE_CMD 22 chars at 1 kHz = 220 kbit/s, + HOST_HEARTBEAT and CONTROL (worst case)
+    assert out == pytest.approx(220_000 + 12 * 10 * 10 + 12 * 100 * 10)
+    # three 7-byte JOINTn_STATE (20 chars) + acks of our frames + heartbeat + faults
+    assert back > 600_000
+    out2, back2 = slcan_line_bps("ARM_DRIVE", 0.002)
+    assert out2 < out and back2 < back
+
+
+def test_a_slow_uart_is_refused_naming_the_rate_it_needs() -> None:
+    with pytest.raises(HalConfigError) as info:
+        check_slcan_line_rate(_settings("slcan:///dev/ttyUSB0"), "ARM_DRIVE", 0.001)
+    msg = str(info.value)
+    _, back = slcan_line_bps("ARM_DRIVE", 0.001)
+    assert "tty_baudrate=115200 cannot carry a 1 ms loop" in msg
+    assert f"needs {round(back)} baud" in msg and "use tty_baudrate=921600" in msg
+    assert "tty_baudrate=0 if the port is not a UART" in msg
+    check_slcan_line_rate(_settings("slcan:///dev/ttyUSB0?tty_baudrate=921600"),
+                          "ARM_DRIVE", 0.001)
+    check_slcan_line_rate(_settings("slcan:///dev/ttyUSB0"), "ARM_DRIVE", 0.01)  # 100 Hz
+
+
+@pytest.mark.parametrize("url", ["slcan:///dev/pts/7", "slcan:///dev/ttyACM0",
+                                 "slcan:///dev/ttyS1?tty_baudrate=0", "socketcan://vcan0"])
+def test_ports_that_ignore_the_baud_rate_pass(url: str) -> None:
+    check_slcan_line_rate(_settings(url), "ARM_DRIVE", 0.001)
+
+
+def test_a_symlink_to_a_pty_passes(tmp_path: Path) -> None:
+    link = tmp_path / "adapter"
+    os.symlink("/dev/pts/3", link)
+    check_slcan_line_rate(_settings(f"slcan://{link}"), "ARM_DRIVE", 0.001)
+
+
+def test_bad_tty_baudrate_values() -> None:
+    with pytest.raises(HalConfigError, match="tty_baudrate=7: expected 0"):
+        _settings("slcan:///dev/ttyUSB0?tty_baudrate=7")
+
+
+def test_rtloop_run_refuses_before_opening(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "--controller", "pd", "--hal", "slcan:///dev/ttyUSB9"]) == 2
+    err = capsys.readouterr().err
+    assert "needs" in err and "baud" in err and "No such file" not in err
