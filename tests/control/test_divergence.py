@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -29,7 +30,11 @@ def test_check_names_the_first_signal_out_of_range() -> None:
 
 def test_simulate_stops_at_divergence_and_keeps_the_trajectory() -> None:
     """Period 20 ms with the paper's gains is unstable (1 ms is not): issue 12's example."""
-    res = simulate(CONFIG.robot.plant(0.0), make_regulator("apd", CONFIG), START, 2.0,
+    # with no torque limit (the paper's simulations are unsaturated): the shipped 4000 N m
+    # clamp bounds this unstable loop to a limit cycle instead
+    unlimited = dataclasses.replace(CONFIG, robot=dataclasses.replace(
+        CONFIG.robot, torque_limit_nm=(math.inf,) * 3))
+    res = simulate(unlimited.robot.plant(0.0), make_regulator("apd", unlimited), START, 2.0,
                    period_s=0.02)
     assert res.diverged is not None
     assert 0.0 < res.diverged.t_s < 2.0 and res.diverged.signal.startswith(("q", "torque"))

@@ -88,10 +88,14 @@ def loop_apd(url: str, duration_s: float, stepped: bool = True, max_stale: int =
 
 @contextmanager
 def firmware_virtual(lockstep: bool = True, initial_error_mm: float = 0.0,
-                     payload_kg: float = 0.0) -> Iterator[tuple[str, Any]]:
-    """firmware_sim's arm node on a fresh virtual bus, in a thread; yields (URL, NodeThread)."""
-    from rtloop.firmware_sim.app import arm_node
-    from rtloop.firmware_sim.arm_device import ArmSettings
+                     payload_kg: float = 0.0,
+                     torque_ramp_s: float | None = None) -> Iterator[tuple[str, Any]]:
+    """firmware_sim's arm node on a fresh virtual bus, in a thread; yields (URL, NodeThread).
+
+    ``torque_ramp_s``: the drive's ramp after ENABLE; None = the shipped config's (50 ms).
+    """
+    from rtloop.firmware_sim.app import LOCKSTEP_WATCHDOG_S, arm_node
+    from rtloop.firmware_sim.arm_device import ArmSettings, arm_drive_settings
     from rtloop.firmware_sim.bus import CanPort
     from rtloop.firmware_sim.node import NodeSettings, NodeThread
 
@@ -99,7 +103,10 @@ def firmware_virtual(lockstep: bool = True, initial_error_mm: float = 0.0,
     port = CanPort.open(f"virtual://{name}")
     node = arm_node(port, arm=ArmSettings(payload_kg=payload_kg,
                                           initial_error_mm=initial_error_mm or None),
-                    node=NodeSettings(lockstep=lockstep))
+                    node=NodeSettings(lockstep=lockstep),
+                    drive=None if torque_ramp_s is None else arm_drive_settings(
+                        load_config(), torque_ramp_s=torque_ramp_s,
+                        watchdog_s=LOCKSTEP_WATCHDOG_S if lockstep else 0.005))
     thread = NodeThread(node).start()
     try:
         yield f"virtual://{name}", thread

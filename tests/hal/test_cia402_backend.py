@@ -86,7 +86,9 @@ def test_a_missing_node_is_named() -> None:
 
 
 def test_fig4_reaches_the_state_of_the_rtloop_profile() -> None:
-    with firmware_virtual(lockstep=True, initial_error_mm=412) as (rt_url, _):
+    # the CiA 402 drives have no torque ramp after ENABLE: compare without the rtloop one
+    with firmware_virtual(lockstep=True, initial_error_mm=412, torque_ramp_s=0.0) as (
+            rt_url, _):
         result, _, rt = loop_apd(rt_url, 1.0)
     assert result.outcome is Outcome.COMPLETED
     with drives_virtual() as (url, node):

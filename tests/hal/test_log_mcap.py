@@ -118,7 +118,7 @@ def test_the_log_is_enough_to_reproduce_the_run(noisy_logs: tuple[Path, Path]) -
         config = load_config()
         assert p["config"]["controller"]["kp"] == list(config.controller.kp)
         assert p["config"]["robot"]["params"]["b_0kg"] == list(config.robot.params.b_0kg)
-        assert p["config"]["robot"]["torque_limit_nm"] == [float("inf")] * 3
+        assert p["config"]["robot"]["torque_limit_nm"] == list(config.robot.torque_limit_nm)
         assert p["url"] == NOISY and p["url_options"]["counts_per_rev"] == 4096
         assert p["seeds"] == {"seed": 3}
         assert p["rtloop_version"] == rtloop.__version__ and p["host"] == socket.gethostname()

@@ -44,7 +44,8 @@ def test_any_int32_input_gives_int32_outputs_and_bounded_states(q, v, seed, name
 def test_an_input_far_outside_the_envelope_is_saturated_and_counted():
     law = LAWS["apd"]
     u, _, state = law.step(law.initial_state(), (INT32_MAX, INT32_MIN, INT32_MAX), (0, 0, 0))
-    assert state.saturations > 0 and INT32_MAX in u
+    # saturated at the configured torque limit (4000 N m for the paper's arm; int32 if inf)
+    assert state.saturations > 0 and tuple(map(abs, u)) == tuple(law.limits)
 
 
 def test_the_count_accumulates_in_the_state_and_saturates_itself():
