@@ -2,7 +2,10 @@
 
 The issue's example (the adaptive PD at a 20 ms period, 24 mm from the set point, diverges
 within a second), a controller whose output turns nan, and what the summary says about the
-zero torque the diverged arm was left with.
+zero torque the diverged arm was left with. The shipped arm clamps its torque at 4000 N m
+(issue 14), which keeps that loop bounded (a limit cycle, not a divergence): the example runs
+with the clamp removed, ``torque_limit_nm = [inf, inf, inf]``, as the arm was when the issue
+was measured.
 """
 
 from __future__ import annotations
@@ -27,14 +30,28 @@ from rtloop.hal.sim import SimBackend
 from rtloop.hal.url import open_backend
 from rtloop.tools.cli import main
 
+ROOT_CONFIG = Path(__file__).resolve().parents[2] / "control" / "data" / "tomei3.toml"
+
 UNSTABLE = ["--hal", "sim://tomei3?initial_error_mm=24", "--controller", "apd",
             "--period", "0.02"]
+UNLIMITED_TOML = ROOT_CONFIG.read_text().replace(
+    "torque_limit_nm = [4000.0, 4000.0, 4000.0]", "torque_limit_nm = [inf, inf, inf]")
+
+
+@pytest.fixture
+def unlimited(tmp_path: Path) -> Path:
+    """The paper's arm without a torque clamp."""
+    assert "torque_limit_nm = [inf, inf, inf]" in UNLIMITED_TOML
+    path = tmp_path / "unlimited.toml"
+    path.write_text(UNLIMITED_TOML)
+    return path
 
 
 def test_the_issues_example_stops_as_diverged_and_keeps_every_row(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+        tmp_path: Path, unlimited: Path, capsys: pytest.CaptureFixture[str]) -> None:
     log, csv = tmp_path / "div.mcap", tmp_path / "div.csv"
-    assert main(["run", *UNSTABLE, "--log", str(log), "--csv", str(csv), "--quiet"]) == 1
+    assert main(["run", *UNSTABLE, "--config", str(unlimited), "--log", str(log), "--csv",
+                 str(csv), "--quiet"]) == 1
     out, err = capsys.readouterr()
     line = err.strip()
     assert len(line.splitlines()) == 1, err
@@ -57,10 +74,17 @@ def test_the_issues_example_stops_as_diverged_and_keeps_every_row(
     assert len(csv.read_text().splitlines()) == 1 + n
 
 
-def test_the_sim_backend_raises_divergence_and_is_braked_after_it() -> None:
+def test_the_clamped_arm_stays_bounded_at_the_same_period(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """The shipped 4000 N m clamp: the same loop no longer diverges (it is still poor)."""
+    assert main(["run", *UNSTABLE, "--duration", "2", "--quiet"]) == 0
+    assert "completed" in capsys.readouterr().out
+
+
+def test_the_sim_backend_raises_divergence_and_is_braked_after_it(unlimited: Path) -> None:
     b = open_backend("sim://tomei3?initial_error_mm=24", SteppedClock(0.0))
     assert isinstance(b, SimBackend)
-    config = load_config()
+    config = load_config(str(unlimited))
     ctrl = make_regulator("apd", config, true_payload_kg=5.0)
     loop = ControlLoop(b, ctrl, ArmAdapter(config.controller.setpoint_rad), b.clock,
                        LoopSettings(0.02, 5.0))
