@@ -9,11 +9,21 @@ with the backend's clock when the thread got it. The control thread sends the cy
 SDO transfers go through canopen's ``RemoteNode.sdo`` (expedited for everything rtloop
 writes); their failures become :mod:`hal.cia402_faults` errors naming the node, the object and
 the abort code.
+
+Logging (``log=PATH.log``): every frame sent and received, SDO and NMT included, goes to a
+candump ``.log`` file through the rtloop profile's writer (``hal.can_link.FrameLog``: python-can's
+``CanutilsLogWriter`` on its own thread, wall-clock stamps, a failed send logged as a TX-timeout
+error frame instead of the frame). Frames out are logged by :class:`_LoggingNetwork` (canopen's
+documented hook for every frame it sends, its SDO clients' too); frames in by a listener placed
+before canopen's own, under one lock with the sends, so that the log keeps the bus's order: a
+reply is never logged before its request, a TPDO never after the next cycle's RPDOs.
 """
 
 from __future__ import annotations
 
 import queue
+import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -22,6 +32,7 @@ import can
 import canopen
 from canopen.sdo import SdoAbortedError, SdoCommunicationError, SdoVariable
 
+from rtloop.hal.can_link import FrameLog, SendFailure
 from rtloop.hal.cia402_faults import Cia402Fault, Cia402TimeoutError, cia402_error
 from rtloop.hal.cia402_settings import Cia402Settings
 from rtloop.hal.errors import HalError
@@ -36,6 +47,39 @@ class Frame(NamedTuple):
     stamp_s: float
 
 
+class _LoggingNetwork(canopen.Network):
+    """A canopen network that also writes every frame it sends and receives to a FrameLog."""
+
+    def __init__(self, bus: can.BusABC, log: FrameLog) -> None:
+        super().__init__(bus)
+        self.log = log
+        self.log_lock = threading.Lock()
+        self.listeners.insert(0, _LogListener(self))   # before canopen's own dispatch
+
+    def send_message(self, can_id: int, data: bytes, remote: bool = False) -> None:
+        with self.log_lock:
+            stamp = time.time()
+            try:
+                super().send_message(can_id, data, remote)
+            except can.CanError:
+                self.log.put(SendFailure(can_id, stamp))
+                raise
+            self.log.put(can.Message(timestamp=stamp, arbitration_id=can_id, data=data,
+                                     is_extended_id=can_id > 0x7FF, is_remote_frame=remote,
+                                     is_rx=False))
+
+
+class _LogListener(can.Listener):
+    """Puts every received frame on the network's log (in the receive thread)."""
+
+    def __init__(self, network: _LoggingNetwork) -> None:
+        self.network = network
+
+    def on_message_received(self, msg: can.Message) -> None:
+        with self.network.log_lock:
+            self.network.log.put(msg)
+
+
 class Cia402Bus:
     """One python-can bus, its canopen network and the drives' ``RemoteNode`` objects."""
 
@@ -47,6 +91,7 @@ class Cia402Bus:
         self.frames: queue.SimpleQueue[Frame] = queue.SimpleQueue()
         self.network: canopen.Network | None = None
         self.nodes: dict[int, canopen.RemoteNode] = {}
+        self.log: FrameLog | None = None
 
     # --- lifecycle ---------------------------------------------------------------------
     def open(self) -> None:
@@ -69,7 +114,17 @@ class Cia402Bus:
         except (can.CanError, OSError, ValueError) as exc:
             raise cia402_error(self.description, Cia402Fault.OPEN_FAILED, None,
                                f"cannot open the bus: {exc}") from exc
-        network = canopen.Network(bus)
+        if s.log_path is not None:
+            try:
+                self.log = FrameLog(s.log_path, s.channel if s.scheme != "slcan" else "slcan0")
+            except OSError as exc:
+                bus.shutdown()
+                raise cia402_error(self.description, Cia402Fault.OPEN_FAILED, None,
+                                   f"cannot write the frame log log={str(s.log_path)!r}: "
+                                   f"{exc.strerror or exc}") from exc
+            network: canopen.Network = _LoggingNetwork(bus, self.log)
+        else:
+            network = canopen.Network(bus)
         for node in nodes.values():
             network.add_node(node)
             node.sdo.RESPONSE_TIMEOUT = s.sdo_s
@@ -81,13 +136,18 @@ class Cia402Bus:
         self.network, self.nodes = network, nodes
 
     def close(self) -> None:
-        """Stop the receive thread and shut the bus; never raises (the bus may be gone)."""
+        """Stop the receive thread, shut the bus, close the log; never raises (the bus may be
+        gone)."""
         network, self.network = self.network, None
-        if network is not None:
-            try:
+        try:
+            if network is not None:
                 network.disconnect()
-            except (can.CanError, OSError, ValueError, RuntimeError):
-                pass
+        except (can.CanError, OSError, ValueError, RuntimeError):
+            pass
+        finally:
+            log, self.log = self.log, None
+            if log is not None:
+                log.close()
 
     def _on_frame(self, can_id: int, data: bytearray, timestamp: float) -> None:
         self.frames.put(Frame(can_id, bytes(data), self.now()))

@@ -28,6 +28,8 @@ Grammar::
       cycle_deadline_ms  how long read() waits for the TPDOs after its SYNC, ms, 0.01..5000
                       (default 500 with a stepped clock; half the cycle with a paced one)
       fault_reset     0|1: activate() resets a latched drive fault (default 0: refuse)
+      log             record every frame sent and received (SDO, NMT, PDOs, SYNC, heartbeats)
+                      to this candump .log file, as the rtloop profile's log= (hal.can_link)
       bitrate, tty_baudrate  slcan only, as for the rtloop profile (default 1000000, 115200)
 
 Example: ``socketcan://can0?profile=cia402&nodes=1,2,3&eds=drive.eds``.
@@ -48,8 +50,8 @@ from rtloop.hal.wire.busload import CIA402_PERIOD_US
 GRAMMAR = ("socketcan://CHANNEL | virtual://NAME | slcan://PORT with ?profile=cia402 and "
            "&OPTION=VALUE: nodes=N,N,N (1..127), eds=FILE, eds1=FILE.., cycle_us=US, "
            "heartbeat_ms=MS, consumer_ms=MS, drive_heartbeat_ms=MS, host_id=N, boot_ms=MS, "
-           "sdo_ms=MS, cycle_deadline_ms=MS, fault_reset=0|1; slcan only: bitrate=BPS, "
-           "tty_baudrate=BAUD (e.g. socketcan://can0?profile=cia402&nodes=1,2,3)")
+           "sdo_ms=MS, cycle_deadline_ms=MS, fault_reset=0|1, log=PATH.log; slcan only: "
+           "bitrate=BPS, tty_baudrate=BAUD (e.g. socketcan://can0?profile=cia402&nodes=1,2,3)")
 SCHEMES = ("socketcan", "virtual", "slcan")
 N_JOINTS = 3
 STEPPED_DEADLINE_S = 0.5
@@ -75,6 +77,7 @@ class Cia402Settings:
     fault_reset: bool = False
     bitrate: int = 1_000_000
     tty_baudrate: int = 115200
+    log_path: Path | None = None
 
     @property
     def description(self) -> str:
@@ -130,6 +133,9 @@ def parse_cia402_url(parsed: ParsedUrl) -> Cia402Settings:
         raise o.error(f"host_id={host_id} is also a drive's node ID (nodes={nodes}): the "
                       "heartbeats would collide")
     deadline_ms = o.number("cycle_deadline_ms", None, 0.01, 5000.0, "ms")
+    log = o.text("log")
+    if log is not None and (not log.endswith(".log") or log == ".log"):
+        raise o.error(f"log={log!r}: expected a file name ending in .log (candump format)")
     s = Cia402Settings(
         scheme=parsed.scheme, channel=parsed.target, nodes=nodes, eds=eds,
         cycle_us=o.integer("cycle_us", CIA402_PERIOD_US, 100, 1_000_000, "us"),
@@ -144,6 +150,7 @@ def parse_cia402_url(parsed: ParsedUrl) -> Cia402Settings:
         fault_reset=bool(o.integer("fault_reset", 0, 0, 1, "0 or 1")),
         bitrate=bitrate,
         tty_baudrate=o.integer("tty_baudrate", 115200, 50, 10**8, "baud"),
+        log_path=None if log is None else Path(log),
     )
     unknown_eds = [k for k, _ in parsed.options if k.startswith("eds") and k[3:].isdigit()
                    and not 1 <= int(k[3:]) <= N_JOINTS]

@@ -112,7 +112,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="one physics step per valid torque command, states right after")
     p.add_argument("--watchdog-ms", type=positive("MS", "ms", 600_000.0), metavar="MS",
                    help=f"command watchdog (default 5, agv {AGV_WATCHDOG_PERIODS} periods, "
-                   f"lockstep {LOCKSTEP_WATCHDOG_S * 1e3:g})")
+                   f"lockstep {LOCKSTEP_WATCHDOG_S * 1e3:g}); cia402: the wall-time floor "
+                   "of the SYNC watchdog, max(10 x 0x1006, MS) (default lockstep "
+                   f"{LOCKSTEP_WATCHDOG_S * 1e3:g}, paced none)")
     p.add_argument("--max-delta-counter", type=integer("N", "counter steps", 1, 14), default=2,
                    metavar="N",
                    help="largest command counter step still fresh (default 2)")
@@ -269,6 +271,7 @@ def _node_ids(text: str | None) -> tuple[int, int, int]:
 def _cia402(args: argparse.Namespace) -> tuple[NodeFactory, str]:
     """Validate the cia402 options; a node factory for the port and the start line."""
     from rtloop.firmware_sim.cia402.app import check_cia402_faults, cia402_node
+    from rtloop.firmware_sim.cia402.axis import AxisSettings
     if args.plant == "agv":
         raise ValueError("--profile cia402 plays the arm; the AGV base speaks the rtloop "
                          "profile (drop --plant agv or --profile cia402)")
@@ -278,11 +281,9 @@ def _cia402(args: argparse.Namespace) -> tuple[NodeFactory, str]:
                         ("--truth-out", args.truth_out)):
         if value is not None:
             raise ValueError(f"{flag} is an AGV option; --profile cia402 plays the arm")
-    for flag, value in (("--watchdog-ms", args.watchdog_ms),
-                        ("--host-heartbeat-ms", args.host_heartbeat_ms)):
-        if value is not None:
-            raise ValueError(f"{flag} is an rtloop-profile option: a CiA 402 drive's watchdogs "
-                             "are configured by the host (0x1006, 0x1016, 0x6007)")
+    if args.host_heartbeat_ms is not None:
+        raise ValueError("--host-heartbeat-ms is an rtloop-profile option: a CiA 402 drive's "
+                         "heartbeat consumer is configured by the host (0x1016, 0x6007)")
     ids = _node_ids(args.node_ids)
     arm, node_settings, _ = _settings(args)
     faults = _faults(args)
@@ -291,9 +292,16 @@ def _cia402(args: argparse.Namespace) -> tuple[NodeFactory, str]:
     line = (f"firmware: CIA402_DRIVES {arm.plant}, nodes {','.join(map(str, ids))}, "
             f"{_mode(node_settings)}")
 
+    # --watchdog-ms: the wall-time floor of the SYNC watchdog, max(10 x 0x1006, floor); the
+    # host configures the rest (0x1006, 0x1016, 0x6007). Slow lockstep hosts (emulated VMs)
+    # need more than the default floor.
+    axis = None if args.watchdog_ms is None else AxisSettings(floor_s=args.watchdog_ms / 1e3)
+    if axis is not None:
+        line += f", SYNC watchdog floor {args.watchdog_ms:g} ms"
+
     def make(port: FramePort, truth: TextIO | None = None) -> FirmwareNode:
         return cia402_node(port, arm=arm, node=node_settings, faults=faults, config=config,
-                           node_ids=ids)
+                           node_ids=ids, axis=axis)
 
     return make, line
 
