@@ -3,7 +3,7 @@
   rtloop agv drive --track MANIFEST --destination-m D [--obstacle-at-m X ...]
                    [--hal URL [--paced]] [--seed N] [--out DIR] [--shape line|bend|stadium]
                    [--wheel-error-pct P] [--wheelbase-error-pct P] [--keyboard stdin|PORT]
-                   [--cycles-out FILE]
+                   [--cycles-out FILE] [--no-figure]
 """
 
 from __future__ import annotations
@@ -32,7 +32,8 @@ EXAMPLES = """examples:
   rtloop agv drive --track out/track/track.json --destination-m 5 \\
       --hal "socketcan://vcan0?plant=agv" --cycles-out out/agv.cycles.jsonl --out out/agv_can
 
-Writes DIR/result.json and DIR/trajectory.png; prints each state change with the position.
+Writes DIR/result.json and DIR/trajectory.png (not with --no-figure); prints each state change
+with the position.
 A mission that cannot work is refused before it starts (docs/agv-vehicle.md, "What a
 mission refuses"): a start, destination or obstacle off the track, an obstacle too close
 ahead to detect, brake and swerve, obstacles closer than a detour, D behind an obstacle.
@@ -97,6 +98,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "(nav state, decoder state, locked cell, sync head, wheel angles), to "
                         "score wrong locks against `rtloop firmware --truth-out` when the "
                         "truth is in another process")
+    p.add_argument("--no-figure", action="store_true",
+                   help="do not draw DIR/trajectory.png (saves matplotlib's import and font "
+                        "cache, tens of seconds on a slow machine); result.json is written")
 
 
 class CycleLog:
@@ -185,7 +189,7 @@ def run(args: argparse.Namespace) -> int:
                 cycles.close()
     else:
         result, guide = _in_process(args, spec)
-    return _report(args.out, result, guide)
+    return _report(args.out, result, guide, figure=not args.no_figure)
 
 
 def _print_event(ev: NavEvent) -> None:
@@ -226,16 +230,16 @@ def _in_process(args: argparse.Namespace, spec: Any) -> tuple[MissionResult, Any
     return result, mission.world.path
 
 
-def _report(out: Path, r: MissionResult, guide: Any) -> int:
-    """Write DIR/result.json (always) and the figure, print the summary, the collision and
-    the stop reason (last line), and return the exit code."""
-    from rtloop.tools.agv_figure import trajectory_figure
-
+def _report(out: Path, r: MissionResult, guide: Any, figure: bool = True) -> int:
+    """Write DIR/result.json (always) and the figure (unless ``figure`` is False), print the
+    summary, the collision and the stop reason (last line), and return the exit code."""
     (out / "result.json").write_text(json.dumps(r.to_json(), indent=1) + "\n")
-    try:
-        trajectory_figure(out / "trajectory.png", guide, r)
-    except (OSError, ValueError) as exc:    # the result is written: say so, and go on
-        print(f"trajectory figure not written: {exc}", file=sys.stderr)
+    if figure:
+        from rtloop.tools.agv_figure import trajectory_figure   # matplotlib: only when drawn
+        try:
+            trajectory_figure(out / "trajectory.png", guide, r)
+        except (OSError, ValueError) as exc:    # the result is written: say so, and go on
+            print(f"trajectory figure not written: {exc}", file=sys.stderr)
     truth = ("not scored: the plant's truth is in the firmware process"
              if r.wrong_lock_events is None else f"wrong locks {r.wrong_lock_events}")
     true_s = ("unknown" if r.final_true_position_m != r.final_true_position_m

@@ -50,7 +50,7 @@ echo "firmware up: $(head -n 1 "$FW_LOG")"
 
 "$RTLOOP" agv drive --track "$TRACK" --destination-m "$D" \
     --hal "socketcan://$CHANNEL?plant=agv&heartbeat_ms=60000&log=$OUT/agv_loop.host.log" \
-    --cycles-out "$OUT/agv_loop.cycles.jsonl" --out "$OUT/agv_loop"
+    --cycles-out "$OUT/agv_loop.cycles.jsonl" --out "$OUT/agv_loop" --no-figure
 status=$?
 echo "rtloop agv drive: exit $status"
 kill -TERM "$fw" 2>/dev/null

@@ -127,6 +127,16 @@ step agv_loop_check "$PY" tests/vcan/check_agv_loop.py --dbc hal/wire/rtloop.dbc
     --host-log "$OUT/agv_loop.host.log" --firmware-log "$OUT/agv_loop.firmware.log" \
     --truth "$OUT/agv_loop.truth.jsonl" --cycles "$OUT/agv_loop.cycles.jsonl" \
     --result "$OUT/agv_loop/result.json"
+# The CiA 402 closed loop over socketcan://$CHANNEL as two processes (rtloop firmware --profile
+# cia402 --lockstep, three drives; rtloop run --hal ...?profile=cia402 --controller apd
+# --stepped, Fig. 4 for 3 s at the 2.05 ms cycle), vcan0 recorded; then every frame's COB-ID is
+# a CANopen service in use, every PDO decodes with the EDS mapping the host configured, one
+# SYNC per cycle, and the run converged (docs/vcan.md).
+CIA402_S=3
+step cia402_loop bash tests/vcan/cia402_loop.sh "$CHANNEL" "$OUT" "$CIA402_S"
+step cia402_loop_check "$PY" tests/vcan/check_cia402_loop.py \
+    --candump "$OUT/cia402_loop.candump.log" --run "$OUT/cia402_loop.mcap" \
+    --duration-s "$CIA402_S"
 # ---------------------------------------------------------------------------------------------
 
 ip -statistics link show "$CHANNEL"
