@@ -54,7 +54,9 @@ class _LoggingNetwork(canopen.Network):
         super().__init__(bus)
         self.log = log
         self.log_lock = threading.Lock()
-        self.listeners.insert(0, _LogListener(self))   # before canopen's own dispatch
+        # canopen types its listeners as its own MessageListener; python-can's Notifier takes
+        # any can.Listener, and ours must run first (see the module docstring)
+        self.listeners.insert(0, _LogListener(self))  # type: ignore[arg-type]
 
     def send_message(self, can_id: int, data: bytes, remote: bool = False) -> None:
         with self.log_lock:
