@@ -128,7 +128,7 @@ class CanLink:
             # timeout=0: python-can's serial reads never block; recv() waits in select()
             # instead (with its default 1 ms read timeout every poll of an empty port costs
             # 1 ms, which is the whole cycle at 1 kHz)
-            options = dict(bitrate=s.bitrate, tty_baudrate=s.tty_baudrate,
+            options = dict(bitrate=s.bitrate, tty_baudrate=s.tty_baudrate or 115200,  # 0: no UART
                            sleep_after_open=s.open_delay_s, timeout=0)
             self._lock_port(s.channel)
         else:
@@ -147,23 +147,7 @@ class CanLink:
             self.log = FrameLog(s.log_path, channel)
 
     def _lock_port(self, port: str) -> None:
-        """Take the exclusive lock of a serial port before anything is written to it."""
-        try:
-            fd = os.open(port, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
-        except OSError as exc:
-            raise can_error(self.description, FaultKind.OPEN_FAILED,
-                            f"cannot open the serial port {port!r}: {exc.strerror}") from exc
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
-            os.close(fd)
-            if exc.errno in (errno.EWOULDBLOCK, errno.EACCES):
-                raise can_error(self.description, FaultKind.OPEN_FAILED,
-                                f"the serial port {port!r} is in use by another host (it is "
-                                "locked): one host drives a device at a time") from None
-            raise can_error(self.description, FaultKind.OPEN_FAILED,
-                            f"cannot lock the serial port {port!r}: {exc.strerror}") from exc
-        self._lock_fd = fd
+        self._lock_fd = lock_serial_port(port, self.description)
 
     def _unlock_port(self) -> None:
         fd, self._lock_fd = self._lock_fd, None
@@ -247,6 +231,32 @@ class CanLink:
             raise can_error(self.description, kind, detail)
 
 
+def lock_serial_port(port: str, description: str) -> int:
+    """Open ``port`` and take its exclusive lock before anything is written to it.
+
+    Returns the descriptor that holds the lock (closing it releases the lock); raises
+    OPEN_FAILED naming the port if it is missing or another host holds it. python-can opens
+    its own descriptor afterwards: an flock is per open file description, so only a second
+    host's lock attempt conflicts.
+    """
+    try:
+        fd = os.open(port, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+    except OSError as exc:
+        raise can_error(description, FaultKind.OPEN_FAILED,
+                        f"cannot open the serial port {port!r}: {exc.strerror}") from exc
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as exc:
+        os.close(fd)
+        if exc.errno in (errno.EWOULDBLOCK, errno.EACCES):
+            raise can_error(description, FaultKind.OPEN_FAILED,
+                            f"the serial port {port!r} is in use by another host (it is "
+                            "locked): one host drives a device at a time") from None
+        raise can_error(description, FaultKind.OPEN_FAILED,
+                        f"cannot lock the serial port {port!r}: {exc.strerror}") from exc
+    return fd
+
+
 class SlcanLine:
     """SLCAN frames straight on python-can's serial port, without its per-byte overheads.
 
@@ -265,6 +275,8 @@ class SlcanLine:
         self.fd: int = port.fileno()  # pyserial opens it O_NONBLOCK
         self._buf = b""
         self._lines: list[bytes] = []
+        self._poll = select.poll()
+        self._poll.register(self.fd, select.POLLIN)
 
     def write(self, frame_id: int, data: bytes) -> None:
         line = b"t%03X%d%s\r" % (frame_id, len(data), data.hex().upper().encode())
@@ -280,6 +292,7 @@ class SlcanLine:
                               f"not reading) for {SERIAL_SEND_TIMEOUT_S * 1e3:g} ms")
 
     def read(self, timeout_s: float) -> can.Message | None:
+        woken = False
         while True:
             while self._lines:
                 msg = _slcan_message(self._lines.pop())
@@ -294,9 +307,18 @@ class SlcanLine:
                 self._buf = lines.pop()
                 self._lines = lines[::-1]
                 continue
+            if woken and self._hung_up():  # readable, yet nothing to read: a hang-up
+                raise OSError(errno.EIO, "the serial port hung up (the adapter, or the "
+                              "firmware playing it, is gone)")
             if timeout_s <= 0.0 or not select.select((self.fd,), (), (), timeout_s)[0]:
                 return None
-            timeout_s = 0.0
+            timeout_s, woken = 0.0, True
+
+    def _hung_up(self) -> bool:
+        """True if the other end of the line is gone (POLLHUP: a pty's master closed, a USB
+        adapter unplugged); a tty in pyserial's non-blocking mode reads b"" then, as when
+        there is simply nothing to read."""
+        return any(ev & (select.POLLHUP | select.POLLERR) for _, ev in self._poll.poll(0))
 
 
 def _slcan_message(line: bytes) -> can.Message | None:

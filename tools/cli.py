@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
+import threading
 import traceback
 from collections.abc import Sequence
 
@@ -19,12 +21,15 @@ from rtloop.tools.numbers import OneLineParser
 SUBCOMMANDS: dict[str, str] = {
     "agv": "rtloop.tools.agv",
     "casestudy": "rtloop.tools.casestudy",
+    "clear-fault": "rtloop.tools.clear_fault",
+    "estop": "rtloop.tools.estop",
     "export": "rtloop.tools.export",
     "firmware": "rtloop.tools.firmware",
     "fixedpoint": "rtloop.tools.fixedpoint",
     "gains": "rtloop.tools.gains",
     "plot": "rtloop.tools.plot",
     "run": "rtloop.tools.run",
+    "status": "rtloop.tools.status",
 }
 
 EXIT_OK = 0
@@ -55,8 +60,40 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: exit code and message of a signal received while the subcommands are imported
+_START_UP_SIGNALS = {signal.SIGINT: (130, "interrupted"), signal.SIGTERM: (143, "terminated")}
+
+
+def _build_deferring_signals() -> tuple[argparse.ArgumentParser | None, int | None]:
+    """The parser, and the first SIGINT/SIGTERM received while building it (or None).
+
+    Importing the subcommands takes a few hundred ms; a KeyboardInterrupt raised inside an
+    import can surface as anything (numpy turns it into an ImportError of many lines), so
+    the signals are only noted meanwhile and acted on once the imports are done.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return build_parser(), None
+    pending: list[int] = []
+
+    def note(signum: int, frame: object) -> None:
+        pending.append(signum)
+
+    old = {s: signal.signal(s, note) for s in _START_UP_SIGNALS}
+    try:
+        parser = build_parser()
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
+    return (None, pending[0]) if pending else (parser, None)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    parser, signum = _build_deferring_signals()
+    if parser is None:  # a signal during start-up: one line, its exit code
+        assert signum is not None
+        code, what = _START_UP_SIGNALS[signal.Signals(signum)]
+        print(f"rtloop: {what}", file=sys.stderr)
+        return code
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # a usage error (one line already printed) is exit code 2
