@@ -108,9 +108,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, OSError, LookupError, RuntimeError) as exc:
         if args.verbose:
             traceback.print_exc()
-        print(f"rtloop {args.command}: error: {exc}", file=sys.stderr)
+        print(f"rtloop {_command_name(args)}: error: {_describe(exc)}", file=sys.stderr)
         return EXIT_USAGE
     return code
+
+
+def _command_name(args: argparse.Namespace) -> str:
+    """``run``, or ``agv drive`` for a command with actions."""
+    action = getattr(args, "agv_action", None)
+    return f"{args.command} {action}" if action else str(args.command)
+
+
+def _describe(exc: BaseException) -> str:
+    """The error as one line; a file error names the file first, without errno noise."""
+    if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
+        return f"{exc.filename}: {exc.strerror}"
+    return str(exc)
 
 
 if __name__ == "__main__":

@@ -39,3 +39,14 @@ def test_missing_file_error_says_what_to_do(capsys):
     assert main(["gains", "--config", "/no/such/arm.toml"]) == 2
     err = capsys.readouterr().err
     assert "No such file" in err and "give the path of a TOML file" in err
+
+
+def test_file_errors_name_the_file_and_the_command_with_its_action(capsys, tmp_path):
+    missing = tmp_path / "none.mcap"
+    assert main(["export", str(missing), "--npz", str(tmp_path / "x.npz")]) == 2
+    assert capsys.readouterr().err == f"rtloop export: error: {missing}: No such file or " \
+                                      "directory\n"
+    assert main(["agv", "drive", "--track", str(tmp_path / "t.json"), "--destination-m", "3",
+                 "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rtloop agv drive: error: ") and "Errno" not in err
