@@ -2,9 +2,10 @@
 
 No HAL and no clock: the plant is advanced ``substeps`` times per control period, then
 the navigator runs once on what the drive reports. Scoring uses the plant's truth:
-a *wrong-lock event* is a control step where the decoder is LOCKED and its cell is
-neither of the last two mid-cell edges the sync head's spot truly crossed (the second allows
-for the hysteresis delay of the sync level).
+a *wrong-lock event* is a control step where the decoder is LOCKED on a cell whose mid-cell
+edge the sync head's spot centre has neither crossed last, nor crossed just before that (the
+hysteresis delay of the sync level), nor crosses within the physics step that follows the
+sample (an edge the drive sees a fraction of a substep early): see ``lock_is_wrong``.
 """
 
 from __future__ import annotations
@@ -118,15 +119,40 @@ class MissionResult:
         return f"stop_reason: {self.stop_reason}"
 
 
-def lock_is_wrong(state: DecoderState, position: int | None,
-                  true_cells: Sequence[int]) -> bool:
-    """The wrong-lock rule (module doc): LOCKED on a cell that is not one of ``true_cells``,
-    the last two mid-cell edges the sync head truly crossed. One rule for every scorer: the
-    in-process missions and the two-process vcan check (tests/vcan/check_agv_loop.py)."""
-    return state is DecoderState.LOCKED and position not in true_cells
+def lock_is_wrong(state: DecoderState, position: int | None, true_cells: Sequence[int],
+                  next_cells: Sequence[int] = ()) -> bool:
+    """The wrong-lock rule: LOCKED on a cell that is in neither ``true_cells`` nor
+    ``next_cells``.
+
+    ``true_cells``: the last two mid-cell edges the sync head's spot centre truly crossed
+    (``AgvPlant.true_edge_cells``) at the instant the navigator's sample was taken; the
+    second allows for the hysteresis delay (the level flips after the centre has passed).
+    ``next_cells``: the same truth at the end of the physics step that follows the sample
+    (the plant's ``advance`` of one control period), so every edge the centre crosses within
+    that step, in either direction, is accepted too.
+
+    Why the look-ahead: the truth is the spot *centre* crossing the edge, sampled once per
+    physics step, while the drive flips the sync level when the spot's covered fraction
+    passes a threshold. With the head laterally off the sync track's centre the lateral
+    fraction is below 0.8, so the falling level (fraction < 0.4) flips *before* the centre
+    reaches the edge: measured on the 12 m / q = 1 cm track, D = 3 m with the obstacle at
+    1.5 m, seeds 0-7: 12 such locks, the spot 0.004-0.039 q short of the edge (lateral
+    fraction 0.62-0.76, head 37 mm off the path), each one the edge crossed in the next step
+    (0.3-0.4 q of travel). That is the decoder right to well within one substep, not a wrong
+    lock. A decoder one cell off still fails: a cell ahead is accepted only in the steps that
+    cross it, a cell behind only within the hysteresis delay.
+
+    Without ``next_cells`` (a scorer that has only the sample's truth: ``wrong_lock``, used
+    by the HAL loop, and tests/vcan/check_agv_loop.py today) the rule is stricter by that
+    step and can count such early edges.
+    """
+    return (state is DecoderState.LOCKED and position not in true_cells
+            and position not in next_cells)
 
 
 def wrong_lock(nav: Navigator, plant: AgvPlant) -> bool:
+    """``lock_is_wrong`` on the navigator now against the plant's truth now (no look-ahead:
+    the caller cannot see the next step; ``Mission.step`` scores with it)."""
     st = nav.pos.status
     return lock_is_wrong(st.state, st.position, plant.true_edge_cells[nav.pos.sync_head])
 
@@ -154,9 +180,12 @@ class Mission:
         out = self.nav.step(AgvInput(sample.stamp_s, sample.wheel_rad, sample.wheel_rad_s,
                                      sample.heads, sample.range_m))
         self.plant.base.set_shaft_speeds(out.left_rad_s, out.right_rad_s)
-        if wrong_lock(self.nav, self.plant):
-            self.wrong_locks += 1
+        st, sync = self.nav.pos.status, self.nav.pos.sync_head
+        truth = tuple(self.plant.true_edge_cells[sync])
         self.plant.advance(s.period_s, s.substeps)
+        # scored after the step so that an edge crossed within it counts (lock_is_wrong)
+        if lock_is_wrong(st.state, st.position, truth, self.plant.true_edge_cells[sync]):
+            self.wrong_locks += 1
         return sample
 
     def odo_world_xy(self) -> tuple[float, float]:
