@@ -142,19 +142,48 @@ def lock_is_wrong(state: DecoderState, position: int | None, true_cells: Sequenc
     lock. A decoder one cell off still fails: a cell ahead is accepted only in the steps that
     cross it, a cell behind only within the hysteresis delay.
 
-    Without ``next_cells`` (a scorer that has only the sample's truth: ``wrong_lock``, used
-    by the HAL loop, and tests/vcan/check_agv_loop.py today) the rule is stricter by that
-    step and can count such early edges.
+    Every scorer applies it with the look-ahead: ``Mission.step`` in-process,
+    :class:`LockScorer` behind the HAL loop, and tests/vcan/check_agv_loop.py across
+    processes (the firmware's truth file has the next step).
     """
     return (state is DecoderState.LOCKED and position not in true_cells
             and position not in next_cells)
 
 
 def wrong_lock(nav: Navigator, plant: AgvPlant) -> bool:
-    """``lock_is_wrong`` on the navigator now against the plant's truth now (no look-ahead:
-    the caller cannot see the next step; ``Mission.step`` scores with it)."""
+    """``lock_is_wrong`` on the navigator now against the plant's truth now, without the
+    look-ahead (stricter by one step); a scorer that sees the next step uses LockScorer."""
     st = nav.pos.status
     return lock_is_wrong(st.state, st.position, plant.true_edge_cells[nav.pos.sync_head])
+
+
+class LockScorer:
+    """``lock_is_wrong`` with its look-ahead for a caller that sees each sample once.
+
+    ``sample(nav, plant)`` is called at every sample instant; the sample before it is then
+    scored against its own truth and the truth one physics step later (now). ``finish()``
+    scores the last sample, which has no next step, without the look-ahead.
+    """
+
+    def __init__(self) -> None:
+        self.wrong = 0
+        self._pending: tuple[DecoderState, int | None, int, tuple[int, ...]] | None = None
+
+    def sample(self, nav: Navigator, plant: AgvPlant) -> None:
+        self._score(plant.true_edge_cells)
+        st, head = nav.pos.status, nav.pos.sync_head
+        self._pending = (st.state, st.position, head, tuple(plant.true_edge_cells[head]))
+
+    def finish(self) -> int:
+        self._score(None)
+        return self.wrong
+
+    def _score(self, now: Sequence[Sequence[int]] | None) -> None:
+        if self._pending is None:
+            return
+        state, position, head, truth = self._pending
+        self._pending = None
+        self.wrong += lock_is_wrong(state, position, truth, () if now is None else now[head])
 
 
 class Mission:

@@ -27,12 +27,12 @@ from rtloop.agv.manifest import load_manifest
 from rtloop.agv.navigator import AgvInput, NavEvent, Navigator, NavState, WheelSpeeds
 from rtloop.agv.path import GuidePath
 from rtloop.firmware_sim.agv_mission import (
+    LockScorer,
     MissionResult,
     MissionSpec,
     collision_record,
     nav_states,
     stop_reason,
-    wrong_lock,
 )
 from rtloop.firmware_sim.agv_plant import AgvPlant
 from rtloop.firmware_sim.agv_vehicle import OdometryErrors
@@ -243,7 +243,7 @@ def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None,
         nav.set_destination(destination_m)
     stop = StopFlag()
     plant: list[AgvPlant | None] = [truth]
-    wrong = [0]
+    scorer = LockScorer()
     ended: str | None = None
     with stop_on_signals(stop):
         try:
@@ -254,7 +254,7 @@ def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None,
         else:
             if sim is not None:
                 plant[0] = sim.plant
-            ctrl = _controller(nav, stop, plant[0], wrong, on_event, on_cycle)
+            ctrl = _controller(nav, stop, plant[0], scorer, on_event, on_cycle)
             loop = ControlLoop(backend, ctrl, AgvAdapter(), clock,
                                LoopSettings(spec.period_s, spec.max_time_s), stop=stop)
             ended = loop_stop_reason(loop.run())
@@ -264,7 +264,7 @@ def run_through_hal(url: str, spec: MissionSpec, destination_m: float | None,
             except Exception as exc:  # noqa: BLE001 - the mission is over; say how close went
                 if ended is None:
                     ended = f"link lost: close: {type(exc).__name__}: {exc}"
-    return _result(nav, plant[0], wrong[0], ended), path
+    return _result(nav, plant[0], scorer.finish(), ended), path
 
 
 def sim_world(settings: AgvSimSettings, spec: MissionSpec) -> MissionSpec:
@@ -279,7 +279,7 @@ def sim_world(settings: AgvSimSettings, spec: MissionSpec) -> MissionSpec:
                    start_s_m=settings.start_m, errors=errors, seed=settings.seed)
 
 
-def _controller(nav: Navigator, stop: StopFlag, plant: AgvPlant | None, wrong: list[int],
+def _controller(nav: Navigator, stop: StopFlag, plant: AgvPlant | None, scorer: LockScorer,
                 on_event: Callable[[NavEvent], None] | None,
                 on_cycle: Callable[[Navigator, AgvInput], None] | None = None
                 ) -> NavigatorController:
@@ -298,7 +298,7 @@ def _controller(nav: Navigator, stop: StopFlag, plant: AgvPlant | None, wrong: l
         if on_cycle is not None:
             on_cycle(state, x)
         if plant is not None:
-            wrong[0] += wrong_lock(state, plant)
+            scorer.sample(state, plant)  # scored with the next step's truth (LockScorer)
             if plant.collided:
                 stop.outcome, stop.message = Outcome.COMPLETED, MISSION_FINISHED
         return out, state

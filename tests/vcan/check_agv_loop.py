@@ -127,7 +127,10 @@ def score_locks(cycles: list[dict[str, Any]], steps: list[dict[str, Any]],
             continue
         counts["locked"] += 1
         state = DecoderState[c["decoder"]]
-        verdicts = {lock_is_wrong(state, c["position"], steps[i]["edge_cells"][c["sync_head"]])
+        head = c["sync_head"]
+        verdicts = {lock_is_wrong(state, c["position"], steps[i]["edge_cells"][head],
+                                  steps[i + 1]["edge_cells"][head] if i + 1 < len(steps)
+                                  else ())
                     for i in range(j, end + 1)}
         if verdicts == {True}:
             counts["wrong"] += 1

@@ -153,8 +153,13 @@ def test_files_of_different_runs_fail(run: dict[str, Path], tmp_path: Path) -> N
 
 
 def test_cross_process_scoring_counts_what_the_in_process_scorer_counts(
-        tmp_path: Path) -> None:
-    # D = 3 m with the obstacle at 1.5 m, seed 0: a mission the rule finds wrong locks in
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # D = 3 m with the obstacle at 1.5 m, seed 0, with a decoder one cell off: a mission
+    # with wrong locks, scored by the HAL loop (LockScorer) and by the checker from the files
+    from rtloop.agv import position
+    from tests.agv.test_agv_wrong_lock import offset_decoder
+
+    monkeypatch.setattr(position, "SerialDecoder", offset_decoder(1))
     sys.path.insert(0, str(CHECK.parent))
     from check_agv_loop import score_locks  # noqa: PLC0415 - the checker is a script
 
