@@ -25,7 +25,8 @@ import os
 import queue
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -204,30 +205,29 @@ class Cia402Bus:
     def read(self, node_id: int, index: int, subindex: int = 0) -> int:
         """Upload one object by SDO and decode it with the node's EDS."""
         var = self._var(node_id, index, subindex)
-        try:
+        where = f"0x{index:04X}:{subindex}"
+        with self._sdo_errors(node_id, f"reading {where}", f"reading {where}"):
             value: int = var.raw
-        except SdoAbortedError as exc:
-            raise cia402_error(self.description, Cia402Fault.SDO_ABORT, node_id,
-                               f"reading 0x{index:04X}:{subindex} was refused",
-                               exc.code) from None
-        except SdoCommunicationError as exc:
-            raise Cia402TimeoutError(self.description, node_id,
-                                     f"reading 0x{index:04X}:{subindex}: {exc} within "
-                                     f"{self.settings.sdo_s * 1e3:g} ms") from None
         return value
 
     def write(self, node_id: int, index: int, subindex: int, value: int) -> None:
         """Download one object by SDO (encoded with the node's EDS)."""
         var = self._var(node_id, index, subindex)
-        try:
+        where = f"0x{index:04X}:{subindex}"
+        with self._sdo_errors(node_id, f"writing {value} to {where}", f"writing {where}"):
             var.raw = value
+
+    @contextmanager
+    def _sdo_errors(self, node_id: int, refused: str, timed_out: str) -> Iterator[None]:
+        """An SDO abort as SDO_ABORT with the drive's code, no answer as a time-out."""
+        try:
+            yield
         except SdoAbortedError as exc:
             raise cia402_error(self.description, Cia402Fault.SDO_ABORT, node_id,
-                               f"writing {value} to 0x{index:04X}:{subindex} was refused",
-                               exc.code) from None
+                               f"{refused} was refused", exc.code) from None
         except SdoCommunicationError as exc:
             raise Cia402TimeoutError(self.description, node_id,
-                                     f"writing 0x{index:04X}:{subindex}: {exc} within "
+                                     f"{timed_out}: {exc} within "
                                      f"{self.settings.sdo_s * 1e3:g} ms") from None
 
     def write_checked(self, node_id: int, index: int, subindex: int, value: int) -> None:
