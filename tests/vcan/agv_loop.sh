@@ -24,6 +24,8 @@
 # to 5 s and the host waits up to 60 s for the drive's heartbeat (Python starts take 10-30 s in
 # the guest).
 set -uo pipefail
+# shellcheck source=tests/vcan/firmware.sh
+source "$(dirname "${BASH_SOURCE[0]}")/firmware.sh"
 CHANNEL=${1:?usage: agv_loop.sh CHANNEL OUTDIR [DESTINATION_M [OBSTACLE_AT_M]]}
 OUT=${2:?usage: agv_loop.sh CHANNEL OUTDIR [DESTINATION_M [OBSTACLE_AT_M]]}
 D=${3:-5}
@@ -35,27 +37,14 @@ TRACK=$OUT/agv_track/track.json
 "$RTLOOP" agv track --length-m 12 --q-m 0.01 --out "$OUT/agv_track" \
     || { echo "rtloop agv track failed"; exit 2; }
 
-"$RTLOOP" firmware --bus "socketcan://$CHANNEL" --plant agv --track "$TRACK" --lockstep \
-    --obstacle-at-m "$X" --watchdog-ms 5000 --truth-out "$OUT/agv_loop.truth.jsonl" \
-    >"$FW_LOG" 2>&1 &
-fw=$!
-trap 'kill -TERM "$fw" 2>/dev/null; wait "$fw" 2>/dev/null' EXIT
-for _ in $(seq 1200); do  # up to 120 s for the node to print its start line
-    grep -q '^firmware: AGV_DRIVE' "$FW_LOG" 2>/dev/null && break
-    kill -0 "$fw" 2>/dev/null || { echo "firmware exited at start:"; cat "$FW_LOG"; exit 2; }
-    sleep 0.1
-done
-grep -q '^firmware: AGV_DRIVE' "$FW_LOG" || { echo "firmware did not start"; exit 2; }
-echo "firmware up: $(head -n 1 "$FW_LOG")"
+start_firmware "$FW_LOG" AGV_DRIVE \
+    "$RTLOOP" firmware --bus "socketcan://$CHANNEL" --plant agv --track "$TRACK" --lockstep \
+    --obstacle-at-m "$X" --watchdog-ms 5000 --truth-out "$OUT/agv_loop.truth.jsonl"
 
 "$RTLOOP" agv drive --track "$TRACK" --destination-m "$D" \
     --hal "socketcan://$CHANNEL?plant=agv&heartbeat_ms=60000&log=$OUT/agv_loop.host.log" \
     --cycles-out "$OUT/agv_loop.cycles.jsonl" --out "$OUT/agv_loop" --no-figure
 status=$?
 echo "rtloop agv drive: exit $status"
-kill -TERM "$fw" 2>/dev/null
-wait "$fw" 2>/dev/null
-trap - EXIT
-echo "----- firmware report -----"
-cat "$FW_LOG"
+stop_firmware "$FW_LOG"
 exit "$status"

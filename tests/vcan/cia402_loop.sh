@@ -6,8 +6,8 @@
 #
 #   1. `rtloop firmware --profile cia402 --bus socketcan://CHANNEL --lockstep --scenario fig4
 #      --period-ms 2.05` in the background: three CiA 402 drives (nodes 1, 2, 3) on the arm of
-#      Fig. 4, one plant period of 2.05 ms per SYNC (the host's loop period, 0x1006 = cycle_us;
-#      the firmware's own default is 1 ms, which would run the plant at half the host's time);
+#      Fig. 4; in lockstep each SYNC advances the plant one communication cycle, the 0x1006 the
+#      host writes (its cycle_us, 2.05 ms); --period-ms only matches the node's own step to it;
 #   2. once it is up, `rtloop run --hal "socketcan://CHANNEL?profile=cia402&..." --controller apd
 #      --stepped --duration S`: NMT reset and boot-up, SDO configuration, the power state
 #      machine, then one RPDO per drive + one SYNC per cycle; its run log in
@@ -22,6 +22,8 @@
 # the host's wait for boot-up to 60 s, for an SDO reply to 10 s, for a cycle's TPDOs to 5 s,
 # and the drives' heartbeat period to 2 s (the host faults after 3 missing ones).
 set -uo pipefail
+# shellcheck source=tests/vcan/firmware.sh
+source "$(dirname "${BASH_SOURCE[0]}")/firmware.sh"
 CHANNEL=${1:?usage: cia402_loop.sh CHANNEL OUTDIR [DURATION_S]}
 OUT=${2:?usage: cia402_loop.sh CHANNEL OUTDIR [DURATION_S]}
 DURATION=${3:-3}
@@ -30,25 +32,13 @@ FW_LOG=$OUT/cia402_loop.firmware.log
 HAL="socketcan://$CHANNEL?profile=cia402&consumer_ms=60000&boot_ms=60000&sdo_ms=10000"
 HAL+="&cycle_deadline_ms=5000&drive_heartbeat_ms=2000&log=$OUT/cia402_loop.host.log"
 
-"$RTLOOP" firmware --profile cia402 --bus "socketcan://$CHANNEL" --lockstep --scenario fig4 \
-    --period-ms 2.05 --watchdog-ms 5000 >"$FW_LOG" 2>&1 &
-fw=$!
-trap 'kill -TERM "$fw" 2>/dev/null; wait "$fw" 2>/dev/null' EXIT
-for _ in $(seq 1200); do  # up to 120 s for the drives to print their start line
-    grep -q '^firmware: CIA402_DRIVES' "$FW_LOG" 2>/dev/null && break
-    kill -0 "$fw" 2>/dev/null || { echo "firmware exited at start:"; cat "$FW_LOG"; exit 2; }
-    sleep 0.1
-done
-grep -q '^firmware: CIA402_DRIVES' "$FW_LOG" || { echo "firmware did not start"; exit 2; }
-echo "firmware up: $(head -n 1 "$FW_LOG")"
+start_firmware "$FW_LOG" CIA402_DRIVES \
+    "$RTLOOP" firmware --profile cia402 --bus "socketcan://$CHANNEL" --lockstep --scenario fig4 \
+    --period-ms 2.05 --watchdog-ms 5000
 
 "$RTLOOP" run --hal "$HAL" --controller apd --stepped --duration "$DURATION" \
     --log "$OUT/cia402_loop.mcap" --quiet
 status=$?
 echo "rtloop run: exit $status"
-kill -TERM "$fw" 2>/dev/null
-wait "$fw" 2>/dev/null
-trap - EXIT
-echo "----- firmware report -----"
-cat "$FW_LOG"
+stop_firmware "$FW_LOG"
 exit "$status"

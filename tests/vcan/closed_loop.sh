@@ -17,30 +17,20 @@
 # the drive's wall-clock watchdog is raised to 5 s and the host waits up to 60 s for the drive's
 # heartbeat, because each Python start takes 10-30 s in the guest.
 set -uo pipefail
+# shellcheck source=tests/vcan/firmware.sh
+source "$(dirname "${BASH_SOURCE[0]}")/firmware.sh"
 CHANNEL=${1:?usage: closed_loop.sh CHANNEL OUTDIR}
 OUT=${2:?usage: closed_loop.sh CHANNEL OUTDIR}
 RTLOOP=${RTLOOP:-rtloop}
 FW_LOG=$OUT/closed_loop.firmware.log
 
-"$RTLOOP" firmware --bus "socketcan://$CHANNEL" --lockstep --scenario fig4 \
-    --watchdog-ms 5000 >"$FW_LOG" 2>&1 &
-fw=$!
-trap 'kill -TERM "$fw" 2>/dev/null; wait "$fw" 2>/dev/null' EXIT
-for _ in $(seq 1200); do  # up to 120 s for the node to print its start line
-    grep -q '^firmware: ARM_DRIVE' "$FW_LOG" 2>/dev/null && break
-    kill -0 "$fw" 2>/dev/null || { echo "firmware exited at start:"; cat "$FW_LOG"; exit 2; }
-    sleep 0.1
-done
-grep -q '^firmware: ARM_DRIVE' "$FW_LOG" || { echo "firmware did not start"; exit 2; }
-echo "firmware up: $(head -n 1 "$FW_LOG")"
+start_firmware "$FW_LOG" ARM_DRIVE \
+    "$RTLOOP" firmware --bus "socketcan://$CHANNEL" --lockstep --scenario fig4 \
+    --watchdog-ms 5000
 
 "$RTLOOP" run --hal "socketcan://$CHANNEL?heartbeat_ms=60000&log=$OUT/closed_loop.host.log" \
     --controller apd --stepped --duration 5 --log "$OUT/closed_loop.npz" --quiet
 status=$?
 echo "rtloop run: exit $status"
-kill -TERM "$fw" 2>/dev/null
-wait "$fw" 2>/dev/null
-trap - EXIT
-echo "----- firmware report -----"
-cat "$FW_LOG"
+stop_firmware "$FW_LOG"
 exit "$status"
