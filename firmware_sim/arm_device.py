@@ -8,9 +8,11 @@ quantised by the encoder (``counts_per_rev``) and velocities saturate at the wir
 
 Limits (``DriveSettings``): the drive checks every sample it measures, in ARMED and ACTIVE,
 against ``position_min_rad .. position_max_rad`` and ``velocity_limit_rad_s``; the first
-joint out of range latches FAULT (POSITION_LIMIT, or ``VELOCITY_LIMIT_CODE`` for a speed) on
+joint out of range latches FAULT (POSITION_LIMIT, or VELOCITY_LIMIT for a speed) on
 that joint's channel, and the ARM_FAULT report goes out before the state frames that carry
-the Fault bit, so a host names the fault, not only the bit. The torque ramp after ENABLE
+the Fault bit, so a host names the fault, not only the bit. Each state frame names the newest
+command the drive had and how many samples ago it came (``DriveUnit.command_echo``), from
+which the host knows the sample's age. The torque ramp after ENABLE
 (``torque_ramp_s``) runs on plant time, counted in the device's own steps.
 """
 
@@ -199,6 +201,7 @@ class ArmDevice(DriveDevice):
         fault = drive.state in (NodeState.FAULT, NodeState.ESTOP)
         frames = drive.take_frames()     # a fault latched now is reported before the states
         lim = self._pos_limit_rad
+        cmd_counter, cmd_age = drive.command_echo()
         for j, frame_id in enumerate(JOINT_STATE_IDS):
             pos = q[j]
             if not -lim <= pos <= lim:   # multi-turn range exceeded: saturate and latch
@@ -208,7 +211,9 @@ class ArmDevice(DriveDevice):
             frames.append((frame_id, encode_joint_state(
                 j + 1, pos, vel, self._tx.take(frame_id), torque_enabled=enabled,
                 torque_limited=drive.torque_limited[j] or self._ramp_limited[j], fault=fault,
-                counts_per_rev=self.arm.counts_per_rev)))
+                counts_per_rev=self.arm.counts_per_rev, cmd_counter=cmd_counter,
+                cmd_age=cmd_age)))
+        drive.note_sample()
         return frames
 
     def shutdown(self, now_s: float) -> list[Frame]:

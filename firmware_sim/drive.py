@@ -32,11 +32,27 @@ joint, a measured |velocity| above ``velocity_limit_rad_s`` latches FAULT with
 CONTROL frames: a request is taken only with a valid CRC and a fresh alive counter, except
 ESTOP, which is taken with any counter (a repeated or out-of-sequence counter, e.g. from a
 second sender such as ``rtloop estop``): a stop is never refused for its counter.
+
+Sessions (``hal.wire.system``, ``hal.wire.e2e``): each time the unit enters IDLE it draws a
+fresh 16-bit nonce (:attr:`DriveUnit.session`, never 0) and announces it in its heartbeat
+and fault reports. ARM is taken only with that nonce; DISABLE, ENABLE and CLEAR_FAULT only
+with the present session; ESTOP with any. Commands are checked with the session inside their
+CRC, so a replayed log (whose ARM names an old nonce) leaves the unit IDLE, and a second host
+cannot command an armed unit: a command whose SessionTag is not the session's is counted
+``commands_foreign`` and never applied, and ``error_limit`` of them while ARMED or ACTIVE
+latch SESSION_ERROR (a second sender on the bus is a fault, not noise; a corrupt frame of the
+own session is a CRC error, scored as before). Host heartbeats count only with the armed
+session while ARMED or ACTIVE.
+
+Sample age (the JOINTn_STATE ``CmdCounter``, ``CmdAge``): :meth:`DriveUnit.command_echo`
+gives the newest fresh command's counter and the samples the device took since it arrived
+(:meth:`DriveUnit.note_sample`), saturating at 15 = none yet or 15 or more.
 """
 
 from __future__ import annotations
 
 import math
+import secrets
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -44,6 +60,7 @@ from rtloop.firmware_sim.device import Frame, TxCounters
 from rtloop.hal.wire import (
     CONTROL_ID,
     FRESH,
+    CMD_AGE_UNKNOWN,
     HOST_HEARTBEAT_ID,
     TORQUE_MAX_NM,
     ControlRequest,
@@ -53,11 +70,13 @@ from rtloop.hal.wire import (
     FaultCode,
     NodeState,
     decode_control,
+    decode_heartbeat,
     decode_torque_command,
     decode_wheel_command,
     encode_fault,
     encode_heartbeat,
     frame_spec,
+    session_tag,
 )
 
 N_JOINTS = 3
@@ -66,10 +85,8 @@ _HB = frame_spec("ARM_HEARTBEAT")
 _FAULT = frame_spec("ARM_FAULT")
 LATCHED = frozenset({NodeState.FAULT, NodeState.ESTOP})
 MAX_EVENTS = 10_000
-#: the fault code of an exceeded velocity limit: the DBC's FaultCode table has no
-#: VELOCITY_LIMIT yet (changing the DBC is a later step), so it is reported as a
-#: DRIVE_FAULT on the joint's channel; the drive's own event log names VELOCITY_LIMIT
-VELOCITY_LIMIT_CODE = FaultCode.DRIVE_FAULT
+#: the fault code of an exceeded velocity limit (on the joint's channel)
+VELOCITY_LIMIT_CODE = FaultCode.VELOCITY_LIMIT
 _INF3 = (math.inf, math.inf, math.inf)
 
 
@@ -213,6 +230,11 @@ AGV_PROFILE = DriveProfile("AGV_DRIVE", "WHEEL_CMD", _wheel_speeds, N_WHEELS,
                            "speed_limit_m_s", "m/s")
 
 
+def random_session() -> int:
+    """A fresh session nonce, 1..65535, from the operating system's random source."""
+    return secrets.randbelow(0xFFFF) + 1
+
+
 def _is_estop(data: bytes) -> bool:
     """True if a CRC-valid CONTROL payload requests ESTOP (whatever its target)."""
     try:
@@ -244,8 +266,10 @@ class DriveCounts:
     commands_repeated: int = 0
     commands_wrong_sequence: int = 0
     commands_bad_e2e: int = 0
+    commands_foreign: int = 0    # commands of another session (a replay, a second host)
     controls_accepted: int = 0
     controls_rejected: int = 0
+    controls_wrong_session: int = 0
     controls_bad_e2e: int = 0
     host_heartbeats: int = 0
     watchdog_trips: int = 0
@@ -269,11 +293,14 @@ class DriveUnit:
             profile's ``limit_name``: ``torque_limit_nm``, ``speed_limit_m_s``); None = the
             ``settings`` field of that name (the arm's ``torque_limit_nm``), else only the
             wire range.
+        nonce: draws a session nonce 1..65535 (each entry into IDLE); the default is the
+            operating system's random source, tests give a deterministic one.
     """
 
     def __init__(self, settings: DriveSettings, start_s: float,
                  profile: DriveProfile = ARM_PROFILE,
-                 limits: tuple[float, ...] | None = None) -> None:
+                 limits: tuple[float, ...] | None = None,
+                 nonce: Callable[[], int] = random_session) -> None:
         # the settings' field of the profile's limit name if it has one (the arm's
         # torque_limit_nm), else only the wire range
         lim: tuple[float, ...] = (limits if limits is not None
@@ -299,6 +326,12 @@ class DriveUnit:
         self._hb_rx = E2EReceiver.for_frame("HOST_HEARTBEAT", 14)
         self._crc_score = 0
         self._seq_score = 0
+        self._foreign_score = 0
+        self._nonce = nonce
+        self.session = 0
+        self._new_session()
+        self._cmd_counter = 0
+        self._samples_since_cmd = CMD_AGE_UNKNOWN
         self._host_seen_s = start_s
         self._tx = TxCounters()
         self._pending: list[Frame] = []
@@ -315,14 +348,35 @@ class DriveUnit:
         if arbitration_id == CONTROL_ID:
             self._on_control(data, now_s)
         elif arbitration_id == HOST_HEARTBEAT_ID:
-            if self._hb_rx.check(data) in FRESH:
+            if self._hb_rx.check(data) in FRESH and (
+                    self.state not in (NodeState.ARMED, NodeState.ACTIVE)
+                    or decode_heartbeat(data, "HOST").session == self.session):
                 self.counts.host_heartbeats += 1
                 self._host_seen_s = now_s
         return False
 
+    def _new_session(self) -> None:
+        session = self._nonce()
+        if session.__class__ is not int or not 0 < session <= 0xFFFF:
+            raise ValueError(f"session nonce {session!r}: expected an int in 1..65535")
+        self.session = session
+        self._cmd_rx.session = session
+
+    def command_echo(self) -> tuple[int, int]:
+        """(alive counter of the newest fresh command, samples taken since it arrived,
+        saturated at 15 = none yet or 15 or more): a state frame's CmdCounter and CmdAge."""
+        return self._cmd_counter, min(self._samples_since_cmd, CMD_AGE_UNKNOWN)
+
+    def note_sample(self) -> None:
+        """The device sent a sample: the newest command is one sample older."""
+        if self._samples_since_cmd < CMD_AGE_UNKNOWN:
+            self._samples_since_cmd += 1
+
     def _on_command(self, data: bytes, now_s: float) -> bool:
-        status = self._cmd_rx.check(data)
         c = self.counts
+        if len(data) == self._cmd_rx.length and session_tag(data) != self.session & 0x0F:
+            return self._on_foreign(now_s)
+        status = self._cmd_rx.check(data)
         c.statuses[status.value] = c.statuses.get(status.value, 0) + 1
         active = self.state is NodeState.ACTIVE
         if status not in FRESH:
@@ -338,6 +392,8 @@ class DriveUnit:
             self._check_scores(now_s)
             return False
         c.commands_fresh += 1
+        self._cmd_counter = data[1] & 0x0F
+        self._samples_since_cmd = 0
         if active:
             self._crc_score = max(0, self._crc_score - 1)
             self._seq_score = max(0, self._seq_score - 1)
@@ -355,6 +411,18 @@ class DriveUnit:
         self.counts.commands_applied += 1
         self.counts.outputs_limited += any(limited)
         self._deadline_s = now_s + self.settings.watchdog_s
+
+    def _on_foreign(self, now_s: float) -> bool:
+        """A command of another session: never applied; while ARMED or ACTIVE,
+        ``error_limit`` of them latch SESSION_ERROR."""
+        self.counts.commands_foreign += 1
+        if self.state in (NodeState.ARMED, NodeState.ACTIVE):
+            self._foreign_score += 1
+            if self._foreign_score >= self.settings.error_limit:
+                self._event(now_s, f"{self._foreign_score} commands of another session "
+                                   f"(not 0x{self.session:04X})")
+                self.raise_fault(FaultCode.SESSION_ERROR, 0, now_s)
+        return False
 
     def _check_scores(self, now_s: float) -> None:
         limit = self.settings.error_limit
@@ -376,6 +444,11 @@ class DriveUnit:
             self._reject(f"CONTROL ignored: {exc}", now_s)
             return
         if ctl.target not in (ControlTarget.ALL, self.profile.target):
+            return
+        if ctl.request is not ControlRequest.ESTOP and ctl.session != self.session:
+            self.counts.controls_wrong_session += 1
+            self._reject(f"{ctl.request.name} rejected: session 0x{ctl.session:04X} is not "
+                         f"the unit's 0x{self.session:04X} (a replay or another host)", now_s)
             return
         self.request(ctl.request, now_s)
 
@@ -402,6 +475,7 @@ class DriveUnit:
             self._next_fault_s = math.inf
         if target is NodeState.ARMED:
             self._host_seen_s = now_s
+            self._foreign_score = 0
         if target is NodeState.ACTIVE:
             self.enabled_s = now_s
             self._cmd_rx.reset()
@@ -436,6 +510,8 @@ class DriveUnit:
         if state is not NodeState.ACTIVE:
             self._held = (0.0,) * self._n
             self.output_limited = (False,) * self._n
+        if state is NodeState.IDLE and self.state is not NodeState.IDLE:
+            self._new_session()         # a session ends with IDLE: the next ARM needs a new one
         if state is not self.state:
             self._event(now_s, f"{self.state.name} -> {state.name}{why}")
             self.state = state
@@ -447,7 +523,7 @@ class DriveUnit:
     def _send_fault(self, code: FaultCode, active: bool, channel: int) -> None:
         fid = self.profile.fault_id
         self._pending.append((fid, encode_fault(self.profile.node, code, active, channel,
-                                                self._tx.take(fid))))
+                                                self._tx.take(fid), self.session)))
 
     # -- timers and outputs ---------------------------------------------------------------
     def tick(self, now_s: float) -> list[Frame]:
@@ -474,9 +550,11 @@ class DriveUnit:
         return out
 
     def heartbeat(self) -> Frame:
-        """A heartbeat frame (ARM_/AGV_HEARTBEAT) with the current state (next counter)."""
+        """A heartbeat frame (ARM_/AGV_HEARTBEAT) with the current state and session (next
+        counter)."""
         fid = self.profile.heartbeat_id
-        return (fid, encode_heartbeat(self.profile.node, self.state, self._tx.take(fid)))
+        return (fid, encode_heartbeat(self.profile.node, self.state, self._tx.take(fid),
+                                      self.session))
 
     def outputs(self, now_s: float) -> tuple[float, ...]:
         """Output applied at ``now_s``: the clamped command while ACTIVE and fed, else zero."""

@@ -26,6 +26,7 @@ from rtloop.hal.wire.agv import (
     wrap_ticks,
 )
 from rtloop.hal.wire.arm import (
+    CMD_AGE_UNKNOWN,
     ENCODER_COUNTS_PER_REV,
     TORQUE_MAX_NM,
     TORQUE_MIN_NM,
@@ -41,12 +42,16 @@ from rtloop.hal.wire.arm import (
 from rtloop.hal.wire.codec import CODECS, FrameCodec
 from rtloop.hal.wire.e2e import (
     FRESH,
+    SESSION_FRAMES,
     E2ECounts,
     E2EReceiver,
     E2EStatus,
     crc_ok,
+    check_session,
     e2e_crc,
     next_counter,
+    seal_session,
+    session_tag,
 )
 from rtloop.hal.wire.layout import (
     AGV_FAULT_ID,
@@ -80,7 +85,8 @@ from rtloop.hal.wire.system import (
 )
 
 __all__ = [
-    "AGV_FAULT_ID", "AGV_HEARTBEAT_ID", "ARM_FAULT_ID",
+    "AGV_FAULT_ID", "AGV_HEARTBEAT_ID", "ARM_FAULT_ID", "CMD_AGE_UNKNOWN", "SESSION_FRAMES",
+    "check_session", "seal_session", "session_tag",
     "ARM_HEARTBEAT_ID", "CODECS", "CONTROL_ID", "ENCODER_COUNTS_PER_REV", "FRAMES",
     "FRAMES_BY_ID", "FRESH", "HOST_HEARTBEAT_ID", "JOINT_STATE_IDS", "RANGE_SENSOR_ID",
     "READING_HEADS_ID",

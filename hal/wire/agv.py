@@ -26,6 +26,7 @@ from rtloop.agv.heads import EDGE_MODULO as EDGE_MODULO
 from rtloop.agv.heads import HeadSample
 from rtloop.agv.heads import edge_delta as edge_delta
 from rtloop.hal.wire.codec import CODECS, raw_counter
+from rtloop.hal.wire.e2e import seal_session
 from rtloop.hal.wire.layout import FRAMES, require_signals
 
 N_HEADS = 4
@@ -33,24 +34,26 @@ TICK_MODULO = 65536
 _HEAD_FIELDS = ("Guide", "Code", "Sync", "CodeLatched")
 _LEVEL_TYPES = (int, bool)  # a level is 0/1; bools (False/True) are accepted as such
 
-_WHEEL = require_signals(FRAMES["WHEEL_CMD"], ("CRC", "Counter", "LeftSpeed", "RightSpeed"))
+_WHEEL = require_signals(FRAMES["WHEEL_CMD"], ("CRC", "Counter", "SessionTag", "LeftSpeed",
+                                                    "RightSpeed"))
 _HEADS = require_signals(FRAMES["READING_HEADS"], (
     "CRC", "Counter",
     *(f"Head{h}{f}" for h in range(1, N_HEADS + 1) for f in _HEAD_FIELDS),
     *(f"Head{h}SyncEdges" for h in range(1, N_HEADS + 1))))
 _ODO = require_signals(FRAMES["WHEEL_ODOMETRY"], ("CRC", "Counter", "LeftTicks", "RightTicks"))
 _RANGE = require_signals(FRAMES["RANGE_SENSOR"], ("CRC", "Counter", "Valid", "Distance"))
-_SPEED_SCALE = _WHEEL.signals[2].scale
+_SPEED_SCALE = _WHEEL.signals[3].scale
 _DISTANCE_SCALE = _RANGE.signals[3].scale
 
 
 @dataclass(frozen=True, slots=True)
 class WheelCommand:
-    """Decoded wheel surface speed command (m/s) and alive counter."""
+    """Decoded wheel surface speed command (m/s), alive counter and SessionTag."""
 
     left_speed_m_s: float
     right_speed_m_s: float
     counter: int
+    session_tag: int = 0
 
 
 #: Deprecated spelling of :class:`rtloop.agv.heads.HeadSample` (the one head-sample type).
@@ -82,17 +85,20 @@ class RangeReading:
     counter: int
 
 
-def encode_wheel_command(left_speed_m_s: float, right_speed_m_s: float, counter: int) -> bytes:
-    """WHEEL_CMD payload; strict: speeds outside +-32.767 m/s raise ValueError."""
+def encode_wheel_command(left_speed_m_s: float, right_speed_m_s: float, counter: int,
+                         session: int) -> bytes:
+    """WHEEL_CMD payload in ``session`` (its tag and CRC, ``hal.wire.e2e``); strict: speeds
+    outside +-32.767 m/s raise ValueError."""
     codec = CODECS["WHEEL_CMD"]
-    return codec.pack([0, raw_counter(_WHEEL, counter), codec.to_raw(2, left_speed_m_s),
-                       codec.to_raw(3, right_speed_m_s)])
+    return seal_session(codec.pack([0, raw_counter(_WHEEL, counter), 0,
+                                    codec.to_raw(3, left_speed_m_s),
+                                    codec.to_raw(4, right_speed_m_s)]), _WHEEL, session)
 
 
 def decode_wheel_command(data: bytes | bytearray) -> WheelCommand:
-    """Wheel speeds (m/s) and counter of a WHEEL_CMD payload (no E2E check)."""
-    _, counter, left, right = CODECS["WHEEL_CMD"].unpack(data)
-    return WheelCommand(left * _SPEED_SCALE, right * _SPEED_SCALE, counter)
+    """Wheel speeds (m/s), counter and SessionTag of a WHEEL_CMD payload (no E2E check)."""
+    _, counter, tag, left, right = CODECS["WHEEL_CMD"].unpack(data)
+    return WheelCommand(left * _SPEED_SCALE, right * _SPEED_SCALE, counter, tag)
 
 
 def encode_reading_heads(heads: Sequence[HeadSample], counter: int) -> bytes:

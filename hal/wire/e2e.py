@@ -6,6 +6,13 @@ value 0xFF, final XOR 0xFF, not reflected) over bytes 1..n-1 followed by one mor
 ``data_id_list[counter]``. Because every (frame, counter) pair has its own data ID, a frame
 delivered under another ID fails the check (misrouting), as well as corrupt bytes. The
 receiver classifies each cycle's frame (or its absence) with :class:`E2EReceiver`.
+
+Sessions: the command frames (:data:`SESSION_FRAMES`, TORQUE_CMD and WHEEL_CMD) belong to the
+session the drive armed with (a 16-bit nonce, ``hal.wire.system``). Their CRC runs over bytes
+1..n-1, then the session's two bytes (low byte first), then the data ID: a command of another
+session (a replayed log, a second host) fails the check as a misrouted frame does, without
+the session travelling in the frame. The high nibble of byte 1 carries the session's low
+nibble (``SessionTag``), so a drive can tell a command of another session from a corrupt one.
 """
 
 from __future__ import annotations
@@ -18,6 +25,9 @@ from rtloop.hal.wire.layout import FrameSpec, frame_spec
 
 CRC8H2F_POLY = 0x2F
 COUNTER_MODULO = 16
+SESSION_MODULO = 1 << 16
+#: the frames whose CRC covers the session (the drive's commands)
+SESSION_FRAMES = frozenset({"TORQUE_CMD", "WHEEL_CMD"})
 
 
 def _make_table(poly: int) -> tuple[int, ...]:
@@ -33,8 +43,9 @@ def _make_table(poly: int) -> tuple[int, ...]:
 CRC8H2F_TABLE = _make_table(CRC8H2F_POLY)
 
 
-def e2e_crc(data: bytes | bytearray, data_id: int) -> int:
-    """Profile 2 CRC of a frame: CRC-8H2F over ``data[1:]`` then ``data_id``.
+def e2e_crc(data: bytes | bytearray, data_id: int, session: int | None = None) -> int:
+    """Profile 2 CRC of a frame: CRC-8H2F over ``data[1:]``, then the ``session`` (two
+    bytes, low first; only for a session-bound frame), then ``data_id``.
 
     Byte 0 of ``data`` (the CRC slot) is ignored.
     """
@@ -42,7 +53,31 @@ def e2e_crc(data: bytes | bytearray, data_id: int) -> int:
     crc = 0xFF
     for byte in data[1:]:
         crc = table[crc ^ byte]
+    if session is not None:
+        crc = table[crc ^ (session & 0xFF)]
+        crc = table[crc ^ (session >> 8)]
     return table[crc ^ data_id] ^ 0xFF
+
+
+def check_session(session: int) -> int:
+    """A session nonce: an int 1..65535 (0 means none); ValueError otherwise."""
+    if session.__class__ is not int or not 0 < session < SESSION_MODULO:
+        raise ValueError(f"session = {session!r}: must be an int in 1..65535 (the nonce "
+                         "the drive announces in its heartbeat)")
+    return session
+
+
+def seal_session(data: bytes, spec: FrameSpec, session: int) -> bytes:
+    """``data`` of a session-bound frame with its SessionTag and CRC set for ``session``."""
+    body = bytearray(data)
+    body[1] = (body[1] & 0x0F) | ((check_session(session) & 0x0F) << 4)
+    body[0] = e2e_crc(body, spec.data_ids[body[1] & 0x0F], session)
+    return bytes(body)
+
+
+def session_tag(data: bytes | bytearray) -> int:
+    """The SessionTag of a session-bound frame (the high nibble of byte 1)."""
+    return data[1] >> 4
 
 
 def next_counter(counter: int) -> int:
@@ -50,10 +85,11 @@ def next_counter(counter: int) -> int:
     return (counter + 1) % COUNTER_MODULO
 
 
-def crc_ok(spec: FrameSpec, data: bytes | bytearray) -> bool:
-    """True if ``data`` has the frame's length and a valid E2E CRC for its counter."""
+def crc_ok(spec: FrameSpec, data: bytes | bytearray, session: int | None = None) -> bool:
+    """True if ``data`` has the frame's length and a valid E2E CRC for its counter (and,
+    for a session-bound frame, for ``session``)."""
     return (len(data) == spec.length
-            and data[0] == e2e_crc(data, spec.data_ids[data[1] & 0x0F]))
+            and data[0] == e2e_crc(data, spec.data_ids[data[1] & 0x0F], session))
 
 
 class E2EStatus(Enum):
@@ -93,12 +129,14 @@ class E2EReceiver:
         max_delta_counter: largest counter step still accepted (1 = no loss tolerated),
             1..14.
         length: expected payload length in bytes; other lengths are ERROR.
+        session: for a session-bound stream, the session its CRC must cover (settable:
+            :attr:`session`); None for any other stream.
     Call :meth:`check` once per cycle with the frame's bytes, or None if none arrived;
     only statuses in :data:`FRESH` carry new data.
     """
 
     def __init__(self, data_id_list: Sequence[int], max_delta_counter: int,
-                 length: int) -> None:
+                 length: int, session: int | None = None) -> None:
         ids = tuple(data_id_list)
         if len(ids) != COUNTER_MODULO or not all(isinstance(i, int) and 0 <= i <= 255
                                                  for i in ids):
@@ -111,6 +149,7 @@ class E2EReceiver:
         self.data_id_list = ids
         self.max_delta_counter = max_delta_counter
         self.length = length
+        self.session = session
         self.counts = E2ECounts()
         self.last_counter: int | None = None
 
@@ -136,7 +175,7 @@ class E2EReceiver:
         if len(data) != self.length:
             return E2EStatus.ERROR
         counter = data[1] & 0x0F
-        if data[0] != e2e_crc(data, self.data_id_list[counter]):
+        if data[0] != e2e_crc(data, self.data_id_list[counter], self.session):
             return E2EStatus.ERROR
         last, self.last_counter = self.last_counter, counter
         if last is None:
