@@ -293,14 +293,14 @@ class DriveUnit:
             profile's ``limit_name``: ``torque_limit_nm``, ``speed_limit_m_s``); None = the
             ``settings`` field of that name (the arm's ``torque_limit_nm``), else only the
             wire range.
-        nonce: draws a session nonce 1..65535 (each entry into IDLE); the default is the
-            operating system's random source, tests give a deterministic one.
+        nonce: draws a session nonce 1..65535 (each entry into IDLE); None = the operating
+            system's random source (:func:`random_session`); tests give a deterministic one.
     """
 
     def __init__(self, settings: DriveSettings, start_s: float,
                  profile: DriveProfile = ARM_PROFILE,
                  limits: tuple[float, ...] | None = None,
-                 nonce: Callable[[], int] = random_session) -> None:
+                 nonce: Callable[[], int] | None = None) -> None:
         # the settings' field of the profile's limit name if it has one (the arm's
         # torque_limit_nm), else only the wire range
         lim: tuple[float, ...] = (limits if limits is not None
@@ -327,7 +327,7 @@ class DriveUnit:
         self._crc_score = 0
         self._seq_score = 0
         self._foreign_score = 0
-        self._nonce = nonce
+        self._nonce = nonce or (lambda: random_session())   # looked up when drawn
         self.session = 0
         self._new_session()
         self._cmd_counter = 0

@@ -27,11 +27,11 @@ from __future__ import annotations
 import math
 import random
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 from rtloop.firmware_sim.device import Frame
-from rtloop.hal.wire import FaultCode, e2e_crc, frame_spec
+from rtloop.hal.wire import SESSION_FRAMES, FaultCode, e2e_crc, frame_spec
 
 GRAMMAR = ("KIND[:KEY=VALUE,...] with KIND one of drop|corrupt-crc|repeat-counter "
            "(every=N or p=P), delay (ms=M), silent (after=S), drive-fault (after=S[,code=NAME]"
@@ -164,11 +164,17 @@ class _Active:
 
 
 class FaultInjector:
-    """Applies a list of faults to the frames of one node; ``start_s`` is its t = 0."""
+    """Applies a list of faults to the frames of one node; ``start_s`` is its t = 0.
 
-    def __init__(self, specs: Iterable[FaultSpec], start_s: float) -> None:
+    ``session`` gives the node's present session (its drive's), with which a repeated counter
+    of a session-bound command (TORQUE_CMD, WHEEL_CMD) is resealed, as its sender would.
+    """
+
+    def __init__(self, specs: Iterable[FaultSpec], start_s: float,
+                 session: Callable[[], int] | None = None) -> None:
         self.specs = tuple(specs)
         self.start_s = start_s
+        self._session = session
         self._frame = [_Active(s) for s in self.specs if s.kind not in ("silent", "drive-fault")]
         self._silent = min((s.after_s for s in self.specs if s.kind == "silent"),
                            default=math.inf)
@@ -229,7 +235,10 @@ class FaultInjector:
             return data
         body = bytearray(data)
         body[1] = (body[1] & 0xF0) | last
-        body[0] = e2e_crc(body, frame_spec(frame_id).data_ids[last])
+        spec = frame_spec(frame_id)
+        session = (self._session() if self._session is not None
+                   and spec.name in SESSION_FRAMES else None)
+        body[0] = e2e_crc(body, spec.data_ids[last], session)
         return bytes(body)
 
     @staticmethod

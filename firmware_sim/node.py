@@ -147,7 +147,9 @@ class FirmwareNode:
         """Run until ``stop`` is set or the duration has passed; outputs off at the end."""
         start = self._start = self.clock()
         device = self.device = self.make_device(start)
-        self._inj = FaultInjector(self.faults, start)
+        drive = getattr(device, "drive", None)
+        self._inj = FaultInjector(self.faults, start,
+                                  None if drive is None else lambda: int(drive.session))
         self.started.set()
         try:
             if self.settings.lockstep:

@@ -80,12 +80,13 @@ def parse_agv_url(parsed: ParsedUrl) -> AgvCanSettings:
     return AgvCanSettings(**values, wheel_radius_m=radius or DEFAULT_WHEEL_RADIUS_M)
 
 
-def encode_agv_command(settings: AgvCanSettings, command: AnyCommand, counter: int
-                       ) -> tuple[bytes, bool]:
-    """WHEEL_CMD of ``command`` (surface speeds, saturated to the wire; True if clipped)."""
+def encode_agv_command(settings: AgvCanSettings, command: AnyCommand, counter: int,
+                       session: int) -> tuple[bytes, bool]:
+    """WHEEL_CMD of ``command`` in ``session`` (surface speeds, saturated to the wire; True
+    if clipped)."""
     assert isinstance(command, AgvCommand)  # Backend.write checked it against the shape
     (left, right), clipped = wheel_command_m_s(command, settings.wheel_radius_m)
-    return encode_wheel_command(left, right, counter), clipped
+    return encode_wheel_command(left, right, counter, session), clipped
 
 
 def agv_measurements(settings: AgvCanSettings) -> MeasurementBuilder:

@@ -14,14 +14,18 @@ receive half of a cycle), ``hal.can_profile`` (device profiles), ``hal.can_fault
 
 Lifecycle (``hal.backend``):
 
-- ``configure()`` opens the bus (and the candump log), sends a host heartbeat, optionally
-  waits ``heartbeat_ms`` for the drive's heartbeat, and polls until the first complete joint
-  state arrives (CanLinkError NO_HEARTBEAT / RX_FAILED if the drive does not answer). Both
+- ``configure()`` opens the bus (and the candump log), sends a host heartbeat, waits
+  ``heartbeat_ms`` for the drive's heartbeat (which names the session to arm with), and polls
+  until the first complete joint state arrives (CanLinkError NO_HEARTBEAT / RX_FAILED if the
+  drive does not answer). Both
   waits poll ``should_stop`` every ``STOP_POLL_S`` and give up with ``HalStoppedError`` on a
   stop request, so a signal acts at once, not after the time-out.
-- ``activate()`` sends CONTROL ARM then ENABLE to ARM_DRIVE (10 ms apart, the frame's minimum
-  gap). If the drive reports a latched fault (ARM_FAULT, Active = 1), activation is refused
-  (DEVICE_FAULT): a latched fault is cleared deliberately (CONTROL CLEAR_FAULT), not by a run.
+- ``activate()`` sends CONTROL ARM (with the nonce the drive announced) then ENABLE to
+  ARM_DRIVE (10 ms apart, the frame's minimum gap); from then on every command, CONTROL and
+  host heartbeat carries that session (``hal.wire.system``). If the drive reports a latched
+  fault (ARM_FAULT, Active = 1), activation is refused (DEVICE_FAULT): a latched fault is
+  cleared deliberately (CONTROL CLEAR_FAULT), not by a run. If it is ARMED or ACTIVE, another
+  host holds its session: refused too (DEVICE_STATE), the drive is not taken over.
 - ``deactivate()`` sends zero torque, then CONTROL DISABLE. ``close()`` does the same if the
   drive may still be enabled, shuts the bus and flushes the log.
 
@@ -48,6 +52,12 @@ One cycle (the loop calls ``read()`` then ``write()``):
 - Stamps are the backend clock's ``now()`` when our own receive loop got the frame (with
   the paced clock that is ``time.monotonic()``); python-can's wall-clock stamps only go to
   the log.
+- Sample age: each JOINTn_STATE names the newest command the drive had when it sampled
+  (CmdCounter) and how many samples it took since (CmdAge). The host keeps the wall time it
+  sent each counter, so a sample's age on arrival is at most ``arrival - sent - CmdAge x
+  drive_cycle_ms`` (the command's own transit and its wait for the drive's next cycle are
+  inside the bound, which no clock sync is needed for). ``Measurement.age_s`` is the oldest
+  of the three joints; NaN when a drive says 15 (no command yet, or 15 samples or more).
 
 Faults (``hal.can_faults``): error frames (ERROR_FRAME, or BUS_OFF when the bus-off bit is
 set), the bus-off state, send failures (TX_BUFFER_FULL, TX_FAILED), receive failures
@@ -67,22 +77,24 @@ summary. ``output_zeroed`` is True while the last command sent is the zero one.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from typing import Any, ClassVar
 
 from rtloop.hal.backend import STOP_POLL_S, Backend, State
 from rtloop.hal.can_faults import CanFaultError, FaultKind, can_error
 from rtloop.hal.can_link import CanLink
-from rtloop.hal.can_profile import ARM_PROFILE, CanProfile
+from rtloop.hal.can_profile import ARM_PROFILE, CanProfile, CommandEcho
 from rtloop.hal.can_receive import CanCounters, CycleReceiver
 from rtloop.hal.can_settings import GRAMMAR, MAX_WAIT_SHARE, CanSettings, parse_can_url
 from rtloop.hal.clock import Clock
 from rtloop.hal.errors import HalConfigError, HalError, HalStoppedError
-from rtloop.hal.records import AnyCommand, AnyMeasurement
+from rtloop.hal.records import AnyCommand, AnyMeasurement, Measurement
 from rtloop.hal.url_options import ParsedUrl
 from rtloop.hal.wire import (
+    CMD_AGE_UNKNOWN,
     CONTROL_ID,
     HOST_HEARTBEAT_ID,
     ControlRequest,
@@ -93,9 +105,11 @@ from rtloop.hal.wire import (
     frame_spec,
     next_counter,
 )
+from rtloop.hal.wire.e2e import COUNTER_MODULO
 
 CONTROL_GAP_S = frame_spec("CONTROL").min_gap_ms * 1e-3
 HOST_HEARTBEAT_PERIOD_S = frame_spec("HOST_HEARTBEAT").cycle_ms * 1e-3
+_HELD = (NodeState.ARMED, NodeState.ACTIVE)
 FIRST_SAMPLE_TIMEOUT_S = 2.0
 
 
@@ -158,6 +172,8 @@ class CanBackend(Backend):
                                  self.stats)
         self._build: Callable[[list[Any], float, int], AnyMeasurement] = p.measurements(s)
         self._tx_command = self._tx_control = self._tx_heartbeat = 0
+        self._session = 0                  # the session we armed the drive with (0 = none)
+        self._sent_at = [math.nan] * COUNTER_MODULO   # wall time each command counter went
         self._zero = p.shape.zero_command()
         self._held: AnyCommand = self._zero
         self._sent_since_read = False
@@ -183,6 +199,11 @@ class CanBackend(Backend):
         """Frame counters for the run summary (state-frame E2E totals over the streams)."""
         return asdict(self.stats) | self._rx.e2e_counts()
 
+    @property
+    def session(self) -> int:
+        """The session this host armed the drive with (0 = none)."""
+        return self._session
+
     # --- lifecycle hooks ---------------------------------------------------------------
     def _on_configure(self) -> None:
         self._reset_session()
@@ -190,8 +211,7 @@ class CanBackend(Backend):
         self._link.open()
         try:
             self._send_heartbeat(NodeState.IDLE)
-            if self.settings.heartbeat_s > 0.0:
-                self._wait_for_heartbeat(self.settings.heartbeat_s)
+            self._wait_for_heartbeat(self.settings.heartbeat_s)
             self._first_sample()
         except BaseException:
             self._link.close()
@@ -203,14 +223,24 @@ class CanBackend(Backend):
             raise CanFaultError(self.description, FaultKind.DEVICE_FAULT,
                                 f"the drive reports {self.device_fault.name} latched; clear it "
                                 "on the drive (CONTROL CLEAR_FAULT) before activating")
+        if self._rx.device_session is None:         # a new nonce since the last DISABLE
+            self._wait_for_heartbeat(self.settings.heartbeat_s)
+        state, nonce = self._rx.device_state, self._rx.device_session
+        if state in _HELD:
+            raise CanFaultError(
+                self.description, FaultKind.DEVICE_STATE,
+                f"the drive is {state.name if state else '?'} in session 0x{nonce or 0:04X}, "
+                "held by another host: it is not taken over (stop that host, or `rtloop estop` "
+                "then `rtloop clear-fault`)")
         self._held = self._zero
         link = self._link
-        assert link is not None
+        assert link is not None and nonce is not None
         # states that piled up while nobody read (a paced drive streams them) are stale: drop
         # them and restart the E2E sequence, so the first cycle reads the drive's present
         self.stats.discarded += link.discard_pending()
         self._rx.restart_sequence()
         self._enabled = True  # from here on the drive may be powered: always make it safe
+        self._session = nonce
         self._send_control(ControlRequest.ARM)
         self._send_control(ControlRequest.ENABLE)
         self._send_heartbeat(NodeState.ACTIVE)
@@ -283,13 +313,29 @@ class CanBackend(Backend):
         if p.drive_limited(samples):
             self.stats.drive_torque_limited += 1
         self._sequence += 1
-        self._last = self._build(samples, stamp, self._sequence)
-        return self._last
+        m = self._build(samples, stamp, self._sequence)
+        if p.command_echo is not None and isinstance(m, Measurement):
+            m = replace(m, age_s=self._age_s(samples, p.command_echo))
+        self._last = m
+        return m
+
+    def _age_s(self, samples: list[Any], echo: CommandEcho) -> float:
+        """The oldest sample's age bound (see the module docstring); NaN if unknown."""
+        cycle_s = self.settings.drive_cycle_s
+        oldest = 0.0
+        for sample, arrived in zip(samples, self._rx.arrived_s):
+            said = echo(sample)
+            if said is None or said[1] >= CMD_AGE_UNKNOWN:
+                return math.nan
+            counter, since = said
+            oldest = max(oldest, arrived - self._sent_at[counter] - since * cycle_s)
+        return oldest
 
     # --- configure helpers -------------------------------------------------------------------
     def _wait_for_heartbeat(self, limit_s: float) -> None:
+        """Wait for a heartbeat that names the drive's session (``heartbeat_ms``)."""
         end = time.monotonic() + limit_s
-        while self.stats.heartbeats == 0:
+        while self._rx.device_session is None:
             if self.should_stop():
                 raise self._stopped(f"the {self.PROFILE.heartbeat_name}")
             left = end - time.monotonic()
@@ -298,7 +344,8 @@ class CanBackend(Backend):
                 raise can_error(self.description, FaultKind.NO_HEARTBEAT,
                                 f"no {p.heartbeat_name} (0x{self._rx.frames.heartbeat_id:03X}) "
                                 f"within heartbeat_ms={limit_s * 1e3:g}: is "
-                                f"{self._rx.frames.noun} on the bus?")
+                                f"{self._rx.frames.noun} on the bus? (its heartbeat names the "
+                                "session to arm with)")
             link = self._link
             assert link is not None
             msg = link.recv(min(left, STOP_POLL_S))
@@ -337,10 +384,14 @@ class CanBackend(Backend):
         link = self._link
         assert link is not None
         p = self.PROFILE
-        payload, clipped = p.encode_command(self.settings, command, self._tx_command)
+        session = self._session or self._rx.device_session
+        if session is None:             # no heartbeat heard: no session to command in
+            return
+        payload, clipped = p.encode_command(self.settings, command, self._tx_command, session)
         if clipped:
             self.stats.torque_saturated += 1
             self.torque_limited = True
+        self._sent_at[self._tx_command] = time.monotonic()
         link.send(p.command_id, payload)
         self.output_zeroed = command.is_zero
         self._tx_command = next_counter(self._tx_command)
@@ -355,7 +406,7 @@ class CanBackend(Backend):
         if gap > 0.0:
             time.sleep(gap)
         link.send(CONTROL_ID, encode_control(request, self.PROFILE.control_target,
-                                             self._tx_control))
+                                             self._tx_control, self._session))
         self._t_control = time.monotonic()
         self._tx_control = next_counter(self._tx_control)
         self.stats.frames_sent += 1
@@ -363,7 +414,8 @@ class CanBackend(Backend):
     def _send_heartbeat(self, state: NodeState) -> None:
         link = self._link
         assert link is not None
-        link.send(HOST_HEARTBEAT_ID, encode_heartbeat("HOST", state, self._tx_heartbeat))
+        link.send(HOST_HEARTBEAT_ID, encode_heartbeat("HOST", state, self._tx_heartbeat,
+                                                      self._session))
         self._t_heartbeat = time.monotonic()
         self._tx_heartbeat = next_counter(self._tx_heartbeat)
         self.stats.frames_sent += 1
@@ -373,10 +425,16 @@ class CanBackend(Backend):
         effort)."""
         if self._link is None or self._link.bus is None:
             return
+        if not self._enabled:           # never armed, or already made safe
+            if self._link.log is not None:
+                self._link.log.flush()
+            return
         try:
             self._send_command(self._zero)
             self._send_control(ControlRequest.DISABLE)
             self._enabled = False
+            # the drive is IDLE with a fresh nonce now: a next activate() waits to hear it
+            self._session, self._rx.device_session = 0, None
         except HalError:
             if not quiet:
                 raise

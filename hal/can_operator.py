@@ -6,10 +6,12 @@ and fault reports (ARM_/AGV_FAULT, repeated every 10 ms while latched), and send
 frames as a second sender with its own alive counter.
 
 The drive's rules for a second sender (``firmware_sim.drive``): an ESTOP with a valid CRC is
-taken whatever its counter; any other request only with a fresh counter (not a repeat of the
-drive's last CONTROL counter, not one behind it). :func:`clear_fault` therefore sends
-CLEAR_FAULT with counter 0 and, if the unit is still latched when the answer is due, once more
-with counter 1, which is fresh after the first whatever the drive had seen before.
+taken whatever its counter and session; any other request only with a fresh counter (not a
+repeat of the drive's last CONTROL counter, not one behind it) and the unit's present session,
+which its heartbeat and its fault reports announce. :func:`clear_fault` therefore sends each
+latched unit CLEAR_FAULT in the session it last announced, with counter 0 and, if the unit is
+still latched when the answer is due, once more with counter 1, which is fresh after the
+first whatever the drive had seen before.
 
 Who can send: any number of processes share a ``socketcan://`` interface, and any number of
 ``virtual://`` buses of one process share a virtual channel. An ``slcan://`` port is locked by
@@ -63,6 +65,7 @@ class UnitStatus:
     heartbeat_age_s: float | None = None
     fault: tuple[FaultCode, int] | None = None
     cleared: bool = False               # a report "fault cleared" (Active = 0) was heard
+    session: int | None = None          # the session it last announced
     _heartbeat_t: float | None = None
 
     @property
@@ -83,6 +86,8 @@ class UnitStatus:
             where = f"joint {channel}" if self.unit == "ARM_DRIVE" and channel else (
                 f"channel {channel}" if channel else "the unit")
             text += f" ({code.name} on {where})"
+        if self.session is not None:
+            text += f", session 0x{self.session:04X}"
         if self.heartbeat_age_s is not None:
             text += f", heartbeat {self.heartbeat_age_s * 1e3:.0f} ms ago"
         else:
@@ -145,10 +150,12 @@ class Listener:
             unit, kind = entry
             status = self.units[unit]
             if kind == "heartbeat":
-                status.state = decode_heartbeat(data, unit).state
+                heartbeat = decode_heartbeat(data, unit)
+                status.state, status.session = heartbeat.state, heartbeat.session
                 status._heartbeat_t = time.monotonic()
             else:
                 report = decode_fault(data, unit)
+                status.session = report.session
                 status.fault = (report.code, report.channel) if report.active else None
                 if not report.active:            # CLEAR_FAULT taken: the unit is IDLE now
                     status.cleared, status.state = True, NodeState.IDLE
@@ -173,8 +180,8 @@ def status(link: CanLink, target: ControlTarget = ControlTarget.ALL,
 
 
 def send_control(link: CanLink, request: ControlRequest, target: ControlTarget,
-                 counter: int) -> None:
-    link.send(CONTROL_ID, encode_control(request, target, counter))
+                 counter: int, session: int = 0) -> None:
+    link.send(CONTROL_ID, encode_control(request, target, counter, session))
 
 
 def estop(link: CanLink, target: ControlTarget = ControlTarget.ALL,
@@ -205,7 +212,8 @@ def _in_estop(u: UnitStatus) -> bool:
 
 def clear_fault(link: CanLink, target: ControlTarget = ControlTarget.ALL,
                 listen_s: float = LISTEN_S) -> list[UnitStatus]:
-    """Send CLEAR_FAULT (counter 0, then 1 if a unit is still latched) and listen.
+    """Send each latched unit CLEAR_FAULT in its announced session (counter 0, then 1 if
+    it is still latched) and listen.
 
     A unit that was not latched refuses CLEAR_FAULT (it stays as it was): this is reported,
     not an error of the command.
@@ -217,8 +225,10 @@ def clear_fault(link: CanLink, target: ControlTarget = ControlTarget.ALL,
         if not latched:
             break
         for name in latched:
-            listener.units[name].cleared = False
-        send_control(link, ControlRequest.CLEAR_FAULT, target, counter)
+            unit = listener.units[name]
+            unit.cleared = False
+            send_control(link, ControlRequest.CLEAR_FAULT, ControlTarget[name], counter,
+                         unit.session or 0)
         listener.listen(link, listen_s / 3,
                         lambda units: all(units[n].cleared for n in latched))
     return list(listener.units.values())

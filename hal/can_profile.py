@@ -36,8 +36,12 @@ from rtloop.hal.wire import (
     saturate_torques_nm,
 )
 
-#: (settings, command, alive counter) -> (the command frame's payload, True if clipped)
-CommandEncoder = Callable[[Any, AnyCommand, int], tuple[bytes, bool]]
+#: (settings, command, alive counter, session) -> (the command frame's payload, True if
+#: clipped)
+CommandEncoder = Callable[[Any, AnyCommand, int, int], tuple[bytes, bool]]
+#: a fresh sample -> (the alive counter of the command it follows, samples since), or None
+#: if the device's state frames do not say (the AGV's)
+CommandEcho = Callable[[Any], tuple[int, int] | None]
 #: (fresh samples of one complete cycle, stamp_s, sequence) -> the cycle's Measurement
 MeasurementBuilder = Callable[[list[Any], float, int], AnyMeasurement]
 
@@ -56,6 +60,8 @@ class CanProfile:
         e.g. the AGV's tick unwrapping).
     sample_fault: the fault a complete cycle's samples report while active (a message), or
         None. drive_limited: True if the device says it limited its output this cycle.
+    command_echo: what a sample says of the command it was taken after (``CommandEcho``),
+        from which the backend knows its age; None if the state frames do not say.
     paced_watchdog_s: the device firmware's default command watchdog when it runs paced
         (``rtloop firmware``: the arm 5 ms, the AGV five 10 ms periods), what the host
         plans its time-outs for without ``drive_watchdog_ms`` (``hal.can_settings``).
@@ -72,14 +78,21 @@ class CanProfile:
     measurements: Callable[[Any], MeasurementBuilder]
     sample_fault: Callable[[list[Any]], str | None]
     drive_limited: Callable[[list[Any]], bool]
+    command_echo: CommandEcho | None = None
     paced_watchdog_s: float = PACED_WATCHDOG_S
 
 
-def encode_arm_command(settings: Any, command: AnyCommand, counter: int) -> tuple[bytes, bool]:
-    """TORQUE_CMD of ``command``, its torques saturated to the wire's range."""
+def encode_arm_command(settings: Any, command: AnyCommand, counter: int,
+                       session: int) -> tuple[bytes, bool]:
+    """TORQUE_CMD of ``command`` in ``session``, its torques saturated to the wire's range."""
     assert isinstance(command, Command)  # Backend.write checked it against the shape
     clipped = saturate_torques_nm(command.torque_nm)
-    return encode_torque_command(clipped, counter), clipped != command.torque_nm
+    return encode_torque_command(clipped, counter, session), clipped != command.torque_nm
+
+
+def arm_command_echo(sample: Any) -> tuple[int, int] | None:
+    """A JOINTn_STATE's CmdCounter and CmdAge."""
+    return sample.cmd_counter, sample.cmd_age
 
 
 def arm_measurements(settings: Any) -> MeasurementBuilder:
@@ -109,4 +122,4 @@ ARM_PROFILE = CanProfile(
     frames=lambda settings: arm_frames(settings.counts_per_rev),
     command_id=TORQUE_CMD_ID, encode_command=encode_arm_command,
     measurements=arm_measurements, sample_fault=arm_sample_fault,
-    drive_limited=arm_drive_limited)
+    drive_limited=arm_drive_limited, command_echo=arm_command_echo)

@@ -7,8 +7,11 @@ link until every stream has one or the wait is over, then drains what is queued,
 frame per stream wins; it never waits on a single reply. A wait blocks at most
 ``STOP_POLL_S`` at a time and ends early when ``should_stop()`` says so (a signal). A state
 frame that did not come by the end of a counted wait is ``missing``, also when the wait ends
-in a fault. Frames are stamped with the caller's clock when this loop gets them. Fault and
-heartbeat frames update :attr:`device_fault` / :attr:`device_state`; one that must stop an
+in a fault. Frames are stamped with the caller's clock when this loop gets them (and each
+fresh sample's wall arrival, ``time.monotonic()``, is kept in :attr:`arrived_s` for its age).
+Fault and
+heartbeat frames update :attr:`device_fault` / :attr:`device_state` / :attr:`device_session`
+(the session the drive announces: its nonce while IDLE); one that must stop an
 active run ends the wait at once and is raised after the frames already taken are counted
 (its states will not come). No python-can here: frames arrive as python-can messages from
 ``hal.can_link``, but only their ``arbitration_id``, ``data`` and flags are read.
@@ -64,6 +67,7 @@ class CanCounters:
     bad_system_frames: int = 0  # heartbeat/fault frames failing their E2E check
     heartbeats: int = 0         # valid ARM_HEARTBEAT frames
     discarded: int = 0          # stale frames dropped unread at activate()
+    old_samples: int = 0        # fresh samples older than max_age_ms, taken as stale
 
 
 @dataclass(frozen=True)
@@ -110,6 +114,8 @@ class CycleReceiver:
         self._heartbeat_rx = E2EReceiver.for_frame(frames.heartbeat_id, 14)
         self.device_state: NodeState | None = None
         self.device_fault: FaultCode | None = None
+        self.device_session: int | None = None
+        self.arrived_s = [0.0] * len(self.streams)
 
     def restart_sequence(self) -> None:
         """Forget the state streams' last counters (after dropping a backlog)."""
@@ -163,6 +169,7 @@ class CycleReceiver:
                     if self.streams[k].check(msg.data) in FRESH:
                         samples[k] = decode(k, bytes(msg.data))
                         stamp = t
+                        self.arrived_s[k] = monotonic()
                 else:
                     fault = self.system_frame(link, msg, active)
                     if fault is not None:
@@ -190,6 +197,7 @@ class CycleReceiver:
                 return None
             report = decode_fault(data, f.node)
             self.device_fault = report.code if report.active else None
+            self.device_session = report.session
             if not (report.active and active):
                 return None
             return can_error(self.description, FaultKind.DEVICE_FAULT,
@@ -199,7 +207,8 @@ class CycleReceiver:
                 self.stats.bad_system_frames += 1
                 return None
             self.stats.heartbeats += 1
-            self.device_state = decode_heartbeat(data, f.node).state
+            heartbeat = decode_heartbeat(data, f.node)
+            self.device_state, self.device_session = heartbeat.state, heartbeat.session
             if active and self.device_state in _BAD_STATES:
                 return can_error(self.description, FaultKind.DEVICE_STATE,
                                  f"{f.noun}'s heartbeat says {self.device_state.name}")

@@ -21,8 +21,11 @@ Grammar::
                           1048576 = 2^20, the wire protocol's)
       max_delta_counter   largest alive-counter step accepted as fresh (frames lost in
                           between are counted), 1..14 (default 3)
-      heartbeat_ms        configure() waits this long for the drive's heartbeat and fails
-                          without one, ms, 0 = do not wait (default 0)
+      heartbeat_ms        configure() waits this long for the drive's heartbeat, which names
+                          the session to arm with, and fails without one, ms, 1..60000
+                          (default 500: five of the drive's 100 ms heartbeat periods)
+      drive_cycle_ms      the drive's sampling period, ms, 0.01..1000 (default 1, the
+                          JOINTn_STATE cycle of the DBC): what a sample's CmdAge counts in
       log                 record every frame sent and received to this candump .log file
       receive_own         0|1: also receive our own frames (python-can
                           receive_own_messages; they are logged, not interpreted) (default 0)
@@ -68,15 +71,20 @@ from pathlib import Path
 
 from rtloop.hal.errors import HalConfigError
 from rtloop.hal.url_options import Options, ParsedUrl
-from rtloop.hal.wire import ENCODER_COUNTS_PER_REV
+from rtloop.hal.wire import ENCODER_COUNTS_PER_REV, frame_spec
 
 GRAMMAR = ("socketcan://CHANNEL | virtual://NAME | slcan://PORT, then ?OPTION=VALUE&...: "
            "cycle_deadline_ms=MS (0.01..5000), drive_watchdog_ms=MS (0.1..600000), "
            "counts_per_rev=N (1..8388608), "
-           "max_delta_counter=N (1..14), heartbeat_ms=MS (0 = no wait), log=PATH.log, "
+           "max_delta_counter=N (1..14), heartbeat_ms=MS (1..60000), drive_cycle_ms=MS, "
+           "log=PATH.log, "
            "receive_own=0|1; slcan only: bitrate=BPS, tty_baudrate=BAUD, open_delay_s=S "
            "(e.g. slcan:///dev/ttyACM0?bitrate=1000000&log=out/run.log)")
 SCHEMES = ("socketcan", "virtual", "slcan")
+#: how long configure() waits for the drive's heartbeat (it names the session): five periods
+DEFAULT_HEARTBEAT_S = 5 * frame_spec("ARM_HEARTBEAT").cycle_ms * 1e-3
+#: the drive's sampling period by default: the JOINTn_STATE cycle time of the DBC
+DEFAULT_DRIVE_CYCLE_S = frame_spec("JOINT1_STATE").cycle_ms * 1e-3
 SLCAN_BITRATES = (10000, 20000, 50000, 83300, 100000, 125000, 250000, 500000, 750000, 1000000)
 DEFAULT_BITRATE = 1_000_000
 PACED_DEADLINE_S = 0.3e-3
@@ -104,8 +112,9 @@ class CanSettings:
     cycle_deadline_s: float | None = None
     counts_per_rev: int = ENCODER_COUNTS_PER_REV
     max_delta_counter: int = 3
-    heartbeat_s: float = 0.0
+    heartbeat_s: float = DEFAULT_HEARTBEAT_S
     drive_watchdog_s: float | None = None
+    drive_cycle_s: float = DEFAULT_DRIVE_CYCLE_S
     log_path: Path | None = None
     receive_own: bool = False
     bitrate: int = DEFAULT_BITRATE
@@ -171,7 +180,9 @@ def parse_can_url(parsed: ParsedUrl) -> CanSettings:
         raise o.error(f"profile={profile!r}: this is the rtloop profile's grammar (profile=rtloop,"
                       " the default; profile=cia402 selects the CiA 402 backend)")
     deadline_ms = o.number("cycle_deadline_ms", None, 0.01, 5000.0, "ms")
-    heartbeat_ms = o.number("heartbeat_ms", 0.0, 0.0, 60_000.0, "ms, 0 = do not wait") or 0.0
+    heartbeat_ms = o.number("heartbeat_ms", DEFAULT_HEARTBEAT_S * 1e3, 1.0, 60_000.0,
+                            "ms: the drive's heartbeat names the session to arm with")
+    cycle_ms = o.number("drive_cycle_ms", DEFAULT_DRIVE_CYCLE_S * 1e3, 0.01, 1000.0, "ms")
     watchdog_ms = o.number("drive_watchdog_ms", None, 0.1, 600_000.0, "ms")
     log = o.text("log")
     log_path = None
@@ -197,7 +208,8 @@ def parse_can_url(parsed: ParsedUrl) -> CanSettings:
                                  "encoder counts per revolution"),
         max_delta_counter=o.integer("max_delta_counter", 3, 1, 14,
                                     "alive-counter step accepted as fresh"),
-        heartbeat_s=heartbeat_ms * 1e-3,
+        heartbeat_s=(heartbeat_ms or 0.0) * 1e-3,
+        drive_cycle_s=(cycle_ms or 0.0) * 1e-3,
         drive_watchdog_s=None if watchdog_ms is None else watchdog_ms * 1e-3,
         log_path=log_path,
         receive_own=bool(o.integer("receive_own", 0, 0, 1, "0 or 1")),

@@ -88,13 +88,16 @@ class Outcome(enum.Enum):
 class LoopSettings:
     """period_s: nominal period; duration_s: run length (None: until stopped);
     max_stale_cycles: consecutive stale cycles before the stop; late_threshold_s: a cycle
-    woken later than this is counted late; progress_every_s: progress callback interval."""
+    woken later than this is counted late; progress_every_s: progress callback interval;
+    max_age_s: a fresh sample older than this (``Measurement.age_s``) is taken as a stale
+    one (counted ``old_samples``); inf = any age, and an unknown age (NaN) is never old."""
 
     period_s: float
     duration_s: float | None
     max_stale_cycles: int = 10
     late_threshold_s: float = 200e-6
     progress_every_s: float = 0.2
+    max_age_s: float = math.inf
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.period_s) and 1e-5 <= self.period_s <= 1.0):
@@ -105,6 +108,8 @@ class LoopSettings:
                              "run until stopped)")
         if self.max_stale_cycles < 1:
             raise ValueError(f"max_stale_cycles = {self.max_stale_cycles!r}: must be >= 1")
+        if not self.max_age_s > 0.0:
+            raise ValueError(f"max_age_s = {self.max_age_s!r}: must be > 0 s (inf = any age)")
 
     @property
     def last_cycle(self) -> int | None:
@@ -133,6 +138,7 @@ class LoopResult:
     skipped_deadlines: int = 0
     overruns: int = 0
     stale_cycles: int = 0
+    old_samples: int = 0     # fresh samples older than max_age_s, taken as stale
     last_command: AnyCommand | None = None
     zero_written: bool = False
     #: how the output was made safe when not by the loop's own zero write, or why it was not
@@ -204,7 +210,7 @@ def log_fields(adapter: Adapter, backend: Backend) -> dict[str, Field]:
                       range_m=((), "f8"), wheel_command_rad_s=((s.n_wheels,), "f8"))
     elif s.n_joints:
         fields.update(q_rad=((s.n_joints,), "f8"), qd_rad_s=((s.n_joints,), "f8"),
-                      torque_nm=((s.n_joints,), "f8"))
+                      torque_nm=((s.n_joints,), "f8"), sample_age_s=((), "f8"))
     for name in adapter.extras:
         fields[name] = ((), "f8")
     return fields
@@ -319,8 +325,9 @@ class ControlLoop:
             if isinstance(m, Measurement):
                 c["q_rad"][i] = m.position_rad
                 c["qd_rad_s"][i] = m.velocity_rad_s
+                c["sample_age_s"][i] = m.age_s
             else:
-                c["q_rad"][i] = c["qd_rad_s"][i] = math.nan
+                c["q_rad"][i] = c["qd_rad_s"][i] = c["sample_age_s"][i] = math.nan
             c["torque_nm"][i] = command.torque_nm
         for name, v in zip(self.adapter.extras, extras):
             c[name][i] = v
@@ -329,7 +336,7 @@ class ControlLoop:
     def _cycles(self, r: LoopResult) -> None:
         b, clock, ctrl, ad = self.backend, self.clock, self.controller, self.adapter
         s, stop = self.settings, self.stop
-        h, last, max_stale = s.period_s, s.last_cycle, s.max_stale_cycles
+        h, last, max_stale, max_age = s.period_s, s.last_cycle, s.max_stale_cycles, s.max_age_s
         perf = time.perf_counter
         command = b.shape.zero_command()
         state: Any = None
@@ -355,7 +362,12 @@ class ControlLoop:
             p1 = perf()
             measured = wake - prev_wake  # NaN on the first cycle: no wake-up before it
             prev_wake = wake
-            if m is not None and m.fresh:
+            fresh = m is not None and m.fresh
+            if fresh and getattr(m, "age_s", 0.0) > max_age:
+                fresh = False                        # too old to act on: a stale cycle
+                r.old_samples += 1
+            if fresh:
+                assert m is not None
                 stale_run = 0
                 x = ad.to_controller(m)
                 if state is None:

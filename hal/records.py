@@ -58,6 +58,8 @@ class Measurement:
     position_rad, velocity_rad_s: joint state, one entry per joint.
     fresh: False when the backend has no new sample for this cycle and repeats the last one.
     sequence: the backend's sample counter (advances with every new sample).
+    age_s: how old the sample was when the backend got it, s (wall time from the drive's
+        sampling to its arrival, an upper bound: ``hal.can_backend``); NaN if unknown.
     """
 
     stamp_s: float
@@ -65,6 +67,7 @@ class Measurement:
     velocity_rad_s: tuple[float, ...]
     fresh: bool = True
     sequence: int = 0
+    age_s: float = math.nan
 
     def __post_init__(self) -> None:
         _check_stamp(self.stamp_s)
@@ -78,7 +81,7 @@ class Measurement:
     def stale_copy(self) -> Measurement:
         """This sample repeated for a cycle without a new one (``fresh`` False)."""
         return Measurement(self.stamp_s, self.position_rad, self.velocity_rad_s, False,
-                           self.sequence)
+                           self.sequence, self.age_s)
 
 
 @dataclass(frozen=True, slots=True)

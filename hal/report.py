@@ -44,6 +44,12 @@ def summary_rows(r: SessionResult) -> list[tuple[str, str]]:
         p = t[f"{phase}_us"]
         rows.append((f"{phase} mean/p99/max",
                      " / ".join(_fmt(p[k]) for k in ("mean", "p99", "max")) + " us"))
+    age = t.get("sample_age_us")
+    if age and age.get("p50") is not None:
+        old = t.get("old_samples", 0)
+        rows.append(("sample age p50/p99/max",
+                     " / ".join(_fmt(age[k]) for k in ("p50", "p99", "max")) + " us"
+                     + (f" ({old} older than --max-age-ms, taken as stale)" if old else "")))
     rows.append(("late (> threshold)", f"{t['late_cycles']} (> {t['late_threshold_us']:g} us)"))
     rows.append(("overruns / skipped", f"{t['overruns']} / {t['skipped_deadlines']}"))
     rows.append(("miss rate", f"{t['miss_rate'] * 100:.3f} %"))

@@ -255,6 +255,7 @@ def _finish(spec: RunSpec, backend: Any, adapter: Adapter, recorder: Recorder,
     arrays = recorder.arrays()
     timing = timing_stats(arrays, result.overruns, result.skipped_deadlines,
                           spec.loop.late_threshold_s)
+    timing["old_samples"] = result.old_samples
     errors: dict[Path, str] = {}
     try:
         derived = adapter.derive(arrays)

@@ -1,4 +1,5 @@
-"""Loop-timing statistics from the recorded arrays: lateness, phase durations, misses.
+"""Loop-timing statistics from the recorded arrays: lateness, phase durations, misses, and
+the age of the samples acted on (where the backend knows it: the CAN arm's ``sample_age_s``).
 
 The percentiles are ``rtloop.timebase.percentiles``, the same as the firmware node reports.
 """
@@ -49,4 +50,14 @@ def timing_stats(arrays: dict[str, np.ndarray], overruns: int, skipped_deadlines
         "write_us": _us(arrays["write_s"]),
         "period_us": _us(period),
         "stale_cycles": int(np.count_nonzero(~arrays["fresh"])),
+        "sample_age_us": _us(_known_ages(arrays)),
     }
+
+
+def _known_ages(arrays: dict[str, np.ndarray]) -> np.ndarray:
+    """The sample ages the backend knew (``sample_age_s``, fresh cycles, NaN dropped)."""
+    ages = arrays.get("sample_age_s")
+    if ages is None:
+        return np.empty(0)
+    ages = ages[arrays["fresh"]]
+    return ages[np.isfinite(ages)]

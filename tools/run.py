@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import sys
 import traceback
 from pathlib import Path
@@ -74,6 +75,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--csv", type=Path, metavar="FILE", help="also export it as CSV")
     p.add_argument("--max-stale", type=integer("N", "cycles", 1, 10**6), default=10, metavar="N",
                    help="stop after N consecutive stale measurements (default 10)")
+    p.add_argument("--max-age-ms", type=positive("MS", "ms", 1e6), default=None, metavar="MS",
+                   help="a sample older than this when it arrives is taken as stale (held "
+                        "command, counted); the CAN arm reports each sample's age "
+                        "(default: any age)")
     p.add_argument("--late-us", type=positive("US", "us", 1e6), default=200.0, metavar="US",
                    help="a cycle woken later than this is counted late (default 200)")
     p.add_argument("--spin-us", type=non_negative("US", "us", 1e5), default=300.0, metavar="US",
@@ -116,7 +121,9 @@ def run(args: argparse.Namespace) -> int:
                          f"{device_period:g} s communication cycle; omit --period, or set "
                          f"cycle_us={round(period * 1e6)} in the URL")
     loop = LoopSettings(period, args.duration if args.duration > 0 else None,
-                        args.max_stale, args.late_us * 1e-6)
+                        args.max_stale, args.late_us * 1e-6,
+                        max_age_s=math.inf if args.max_age_ms is None
+                        else args.max_age_ms * 1e-3)
     if built_for is not None:
         check_period(controller, loop, fix=(
             f"omit --period (it defaults to the controller's), give --period {built_for:g}, "

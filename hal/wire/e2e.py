@@ -154,10 +154,12 @@ class E2EReceiver:
         self.last_counter: int | None = None
 
     @classmethod
-    def for_frame(cls, frame: str | int | FrameSpec, max_delta_counter: int) -> E2EReceiver:
-        """Receiver for a DBC frame (name, ID or spec), using its data IDs and length."""
+    def for_frame(cls, frame: str | int | FrameSpec, max_delta_counter: int,
+                  session: int | None = None) -> E2EReceiver:
+        """Receiver for a DBC frame (name, ID or spec), using its data IDs and length (and,
+        for a session-bound frame, checking ``session``)."""
         spec = frame if isinstance(frame, FrameSpec) else frame_spec(frame)
-        return cls(spec.data_ids, max_delta_counter, spec.length)
+        return cls(spec.data_ids, max_delta_counter, spec.length, session)
 
     def reset(self) -> None:
         """Forget the last counter: the next valid frame is INITIAL again."""

@@ -5,32 +5,42 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from rtloop.hal.wire import (
+    AGV_HEARTBEAT_ID,
+    ARM_HEARTBEAT_ID,
     CONTROL_ID,
     TORQUE_CMD_ID,
     ControlRequest,
     ControlTarget,
     e2e_crc,
     encode_control,
+    decode_heartbeat,
     encode_torque_command,
     frame_spec,
 )
 
+#: the session nonce every in-process drive of these tests draws (conftest.py pins
+#: ``firmware_sim.drive.random_session``), so a ``Host()`` speaks it without a heartbeat;
+#: the session tests give drives their own nonces
+TEST_SESSION = 0x5A17
+
 
 class Host:
-    """Counters of a well-behaved host: each frame it sends advances its own counter."""
+    """Counters of a well-behaved host: each frame it sends advances its own counter; every
+    command and request is in ``session`` (the drive's)."""
 
-    def __init__(self) -> None:
+    def __init__(self, session: int = TEST_SESSION) -> None:
         self.cmd_counter = 0
         self.ctl_counter = 0
+        self.session = session
 
     def torque(self, torques_nm: Sequence[float] = (0.0, 0.0, 0.0)) -> tuple[int, bytes]:
-        data = encode_torque_command(list(torques_nm), self.cmd_counter)
+        data = encode_torque_command(list(torques_nm), self.cmd_counter, self.session)
         self.cmd_counter = (self.cmd_counter + 1) % 16
         return TORQUE_CMD_ID, data
 
     def control(self, request: ControlRequest,
                 target: ControlTarget = ControlTarget.ARM_DRIVE) -> tuple[int, bytes]:
-        data = encode_control(request, target, self.ctl_counter)
+        data = encode_control(request, target, self.ctl_counter, self.session)
         self.ctl_counter = (self.ctl_counter + 1) % 16
         return CONTROL_ID, data
 
@@ -48,6 +58,13 @@ class Client:
     def __init__(self, bus: "can.BusABC") -> None:  # noqa: F821 - python-can only in tests
         self.bus = bus
         self.host = Host()
+
+    def join(self, node: str = "ARM_DRIVE", timeout_s: float = 5.0) -> int:
+        """Take the session the drive announces in its heartbeat (a firmware process draws
+        its own): the host's commands and requests use it from now on."""
+        fid = ARM_HEARTBEAT_ID if node == "ARM_DRIVE" else AGV_HEARTBEAT_ID
+        self.host.session = decode_heartbeat(self.wait_for(fid, timeout_s), node).session
+        return self.host.session
 
     def send(self, frame: tuple[int, bytes]) -> None:
         import can

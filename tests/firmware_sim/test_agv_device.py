@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from fw_helpers import TEST_SESSION
 from rtloop.agv.layout import build_track
 from rtloop.agv.manifest import write_manifest
 from rtloop.firmware_sim.agv_device import AgvDevice
@@ -50,13 +51,13 @@ class AgvHost:
         self.cmd = self.ctl = 0
 
     def wheels(self, left: float, right: float) -> tuple[int, bytes]:
-        data = encode_wheel_command(left, right, self.cmd)
+        data = encode_wheel_command(left, right, self.cmd, TEST_SESSION)
         self.cmd = (self.cmd + 1) % 16
         return WHEEL_CMD_ID, data
 
     def control(self, request: ControlRequest,
                 target: ControlTarget = ControlTarget.AGV_DRIVE) -> tuple[int, bytes]:
-        data = encode_control(request, target, self.ctl)
+        data = encode_control(request, target, self.ctl, TEST_SESSION)
         self.ctl = (self.ctl + 1) % 16
         return CONTROL_ID, data
 

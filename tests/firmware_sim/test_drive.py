@@ -228,7 +228,7 @@ def test_host_heartbeat_loss_when_monitored() -> None:
         drive.on_frame(*host.torque(), t)
         if k % 10 == 0 and k <= 20:
             drive.on_frame(HOST_HEARTBEAT_ID,
-                           encode_heartbeat("HOST", NodeState.ACTIVE, k // 10), t)
+                           encode_heartbeat("HOST", NodeState.ACTIVE, k // 10, host.session), t)
         drive.tick(t)
     assert drive.state is NodeState.ACTIVE          # last heartbeat at 20 ms
     drive.on_frame(*host.torque(), 0.071)

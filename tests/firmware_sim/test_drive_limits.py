@@ -150,13 +150,15 @@ def test_estop_from_a_second_sender_is_taken_whatever_its_counter() -> None:
     for req in (R.ARM, R.ENABLE):          # counters 0, 1
         drive.on_frame(*host.control(req), 0.0)
     # a second sender starts at counter 1: a repeat of the last counter the drive saw
-    repeated = encode_control(R.ESTOP, ControlTarget.ALL, 1)
+    repeated = encode_control(R.ESTOP, ControlTarget.ALL, 1)   # and no session: any
     drive.on_frame(0x010, repeated, 0.001)
     assert drive.state is NodeState.ESTOP
     # ... but a repeated CLEAR_FAULT (a replay) is not taken: only a fresh counter is
-    drive.on_frame(0x010, encode_control(R.CLEAR_FAULT, ControlTarget.ALL, 1), 0.002)
+    drive.on_frame(0x010, encode_control(R.CLEAR_FAULT, ControlTarget.ALL, 1, drive.session),
+                   0.002)
     assert drive.state is NodeState.ESTOP and drive.counts.controls_bad_e2e == 1
-    drive.on_frame(0x010, encode_control(R.CLEAR_FAULT, ControlTarget.ALL, 2), 0.003)
+    drive.on_frame(0x010, encode_control(R.CLEAR_FAULT, ControlTarget.ALL, 2, drive.session),
+                   0.003)
     assert drive.state is NodeState.IDLE
 
 

@@ -23,7 +23,7 @@ def stream(n: int, frame_id: int = J1) -> list[tuple[int, bytes]]:
 
 def run(spec: str, frames: list[tuple[int, bytes]], dt: float = 0.001,
         direction: str = "tx") -> list[tuple[int, bytes]]:
-    inj = FaultInjector([parse_fault(spec)], start_s=100.0)
+    inj = FaultInjector([parse_fault(spec)], start_s=100.0, session=lambda: 1)
     out = []
     for k, f in enumerate(frames):
         out += inj.apply(direction, [f], 100.0 + k * dt)
@@ -93,8 +93,8 @@ def test_repeat_counter_is_repeated_at_the_receiver() -> None:
     rx = E2EReceiver.for_frame(J1, 3)
     statuses = [rx.check(d) for _, d in run("repeat-counter:every=5", stream(40))]
     assert statuses.count(E2EStatus.REPEATED) == 8 and E2EStatus.ERROR not in statuses
-    cmd = [(0x110, encode_torque_command([1.0, 2.0, 3.0], k % 16)) for k in range(10)]
-    rx = E2EReceiver.for_frame("TORQUE_CMD", 3)
+    cmd = [(0x110, encode_torque_command([1.0, 2.0, 3.0], k % 16, 1)) for k in range(10)]
+    rx = E2EReceiver.for_frame("TORQUE_CMD", 3, session=1)
     statuses = [rx.check(d) for _, d in run("repeat-counter:every=1,dir=rx", cmd, direction="rx")]
     assert statuses == [E2EStatus.INITIAL] + [E2EStatus.REPEATED] * 9   # a stuck sender
 

@@ -61,7 +61,7 @@ def ask(adapter: SlcanPty, port: serial.Serial, line: str) -> tuple[bytes, list]
 
 def test_protocol_commands_and_errors(pty) -> None:  # type: ignore[no-untyped-def]
     adapter, port = pty
-    cmd = encode_torque_command([1.0, 2.0, 3.0], 0).hex().upper()
+    cmd = encode_torque_command([1.0, 2.0, 3.0], 0, 1).hex().upper()
     script = [
         ("V", b"V1013\r", 0), ("N", b"NRTL0\r", 0), ("F", b"F00\r", 0), ("", b"\r", 0),
         (f"t1008{cmd}", b"\a", 0),                 # channel closed
@@ -136,6 +136,7 @@ def test_rtloop_firmware_slcan_pty_process_and_sigint() -> None:
             client = Client(bus)
             beat = decode_heartbeat(client.wait_for(ARM_HEARTBEAT_ID, 5.0), "ARM_DRIVE")
             assert beat.state is NodeState.IDLE
+            client.host.session = beat.session
             client.send(client.host.control(R.ARM))
             q = client.states()
             client.send(client.host.control(R.ENABLE))

@@ -1,9 +1,10 @@
 """A small lockstep arm drive for the CAN backend tests, on a virtual bus or an SLCAN pty.
 
 Device side of docs/wire-protocol.md, reduced to what the host tests need: CONTROL
-(ARM/ENABLE/DISABLE), a fresh TORQUE_CMD (E2E-checked) advances the plant one period with the
-torque held (zero unless ACTIVE, brake on) and is answered by JOINT1..3_STATE; ARM_HEARTBEAT
-every 100 ms. ``inject`` rewrites the frames of a step, for corrupt, repeated, missing and
+(ARM/ENABLE/DISABLE, in its session: ARM with the nonce it announces, a new nonce after
+DISABLE), a fresh TORQUE_CMD (E2E-checked in the session) advances the plant one period with
+the torque held (zero unless ACTIVE, brake on) and is answered by JOINT1..3_STATE, which echo
+the command (CmdCounter, CmdAge 0); ARM_HEARTBEAT with the session every 100 ms. ``inject`` rewrites the frames of a step, for corrupt, repeated, missing and
 extra frames. ``applied`` records (state, torques) per command, so tests can see what the
 drive was told. The full firmware (watchdog, faults, paced mode) is ``firmware_sim``.
 """
@@ -110,6 +111,7 @@ class PeerArm:
     steps: int = 0
     applied: list[tuple[NodeState, tuple[float, ...]]] = field(default_factory=list)
     requests: list[ControlRequest] = field(default_factory=list)
+    session: int = 0x2468
 
     def __post_init__(self) -> None:
         config = load_config()
@@ -118,7 +120,7 @@ class PeerArm:
             if self.initial_error_mm else 0.0
         self.plant = ArmPlant(config.robot.plant(self.payload_kg), tuple(x - delta for x in q0),
                               self.period_s)
-        self._cmd_rx = E2EReceiver.for_frame("TORQUE_CMD", 2)
+        self._cmd_rx = E2EReceiver.for_frame("TORQUE_CMD", 2, session=self.session)
         self._counters = {fid: 0 for fid in (*JOINT_STATE_IDS, ARM_HEARTBEAT_ID)}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="peer-arm", daemon=True)
@@ -146,19 +148,25 @@ class PeerArm:
             if time.monotonic() >= next_hb and not self.silent.is_set():
                 next_hb = time.monotonic() + 0.1
                 self.port.send(ARM_HEARTBEAT_ID, encode_heartbeat(
-                    "ARM_DRIVE", self.state, self._take(ARM_HEARTBEAT_ID)))
+                    "ARM_DRIVE", self.state, self._take(ARM_HEARTBEAT_ID), self.session))
             if frame is not None:
                 self._on_frame(*frame)
 
     def _on_frame(self, frame_id: int, data: bytes) -> None:
         if frame_id == CONTROL_ID:
-            request = decode_control(data).request
+            control = decode_control(data)
+            request = control.request
             self.requests.append(request)
+            if control.session != self.session:
+                return                                   # not this session: ignored
             if request is ControlRequest.ARM and self.state is NodeState.IDLE:
                 self.state = NodeState.ARMED
             elif request is ControlRequest.ENABLE and self.state is NodeState.ARMED:
                 self.state = NodeState.ACTIVE
             elif request is ControlRequest.DISABLE:
+                if self.state is not NodeState.IDLE:      # a session ends: a new nonce
+                    self.session = self.session % 0xFFFF + 1
+                    self._cmd_rx.session = self.session
                 self.state = NodeState.IDLE
         elif frame_id == TORQUE_CMD_ID and self._cmd_rx.check(data) in FRESH:
             torques = decode_torque_command(data).torques_nm
@@ -172,7 +180,8 @@ class PeerArm:
             self.plant.advance_to(self.plant.t_s + self.period_s)
             self.steps += 1
             frames = [(fid, encode_joint_state(j + 1, self.plant.q[j], self.plant.qd[j],
-                                               self._take(fid), torque_enabled=active))
+                                               self._take(fid), torque_enabled=active,
+                                               cmd_counter=data[1] & 0x0F, cmd_age=0))
                       for j, fid in enumerate(JOINT_STATE_IDS)]
             if self.inject is not None:
                 frames = self.inject(self.steps, frames)

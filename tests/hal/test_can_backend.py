@@ -165,7 +165,7 @@ def test_error_frames_are_faults_with_their_kind(error_class: int, kind: FaultKi
     assert isinstance(result.error, exc_type) and result.error.kind is kind
     assert kind.name in result.message
     assert b.state is State.FINALIZED
-    assert peer.applied[-1] == (NodeState.IDLE, ZERO)
+    assert peer.applied[-1][1] == ZERO and peer.state is NodeState.IDLE
     assert peer.requests[-1] is ControlRequest.DISABLE
 
 
@@ -182,7 +182,7 @@ def test_a_device_fault_frame_stops_the_loop_with_the_code_name() -> None:
     assert isinstance(result.error, CanFaultError)
     assert result.error.kind is FaultKind.DEVICE_FAULT
     assert "OVER_TEMPERATURE on joint 2" in result.message
-    assert peer.applied[-1] == (NodeState.IDLE, ZERO)
+    assert peer.applied[-1][1] == ZERO and peer.state is NodeState.IDLE
 
 
 def test_transmit_buffer_full_is_a_fault_of_that_kind(monkeypatch: pytest.MonkeyPatch) -> None:

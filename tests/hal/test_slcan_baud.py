@@ -24,11 +24,12 @@ def _settings(url: str):
 
 
 def test_line_length_and_the_arm_schedule_at_1_khz() -> None:
-    assert slcan_line_chars(8) == 22 and slcan_line_chars(3) == 12
+    assert slcan_line_chars(8) == 22 and slcan_line_chars(5) == 16
     out, back = slcan_line_bps("ARM_DRIVE", 0.001)
-    # TORQUE_CMD 22 chars at 1 kHz = 220 kbit/s, + HOST_HEARTBEAT and CONTROL (worst case)
-    assert out == pytest.approx(220_000 + 12 * 10 * 10 + 12 * 100 * 10)
-    # three 7-byte JOINTn_STATE (20 chars) + acks of our frames + heartbeat + faults
+    # TORQUE_CMD 22 chars at 1 kHz = 220 kbit/s, + HOST_HEARTBEAT and CONTROL (worst case,
+    # 5 bytes each: 16 chars)
+    assert out == pytest.approx(220_000 + 16 * 10 * 10 + 16 * 100 * 10)
+    # three 8-byte JOINTn_STATE (22 chars) + acks of our frames + heartbeat + faults
     assert back > 600_000
     out2, back2 = slcan_line_bps("ARM_DRIVE", 0.002)
     assert out2 < out and back2 < back

@@ -88,10 +88,12 @@ def test_arm_bus_figures() -> None:
     names = {p.name for p in load.per_frame}
     assert names == {"CONTROL", "ARM_FAULT", "TORQUE_CMD", "JOINT1_STATE", "JOINT2_STATE",
                      "JOINT3_STATE", "HOST_HEARTBEAT", "ARM_HEARTBEAT"}
-    # 1 kHz: 135 + 3 * 125 bits; 10 Hz heartbeats 2 * 85; events 2 * 85 bits at 100 Hz
-    assert load.average_fraction == pytest.approx((510_000 + 1_700 + 17_000) / 1e6)
+    # 1 kHz: 4 * 135 bits (8-byte frames); 10 Hz heartbeats 2 * 105; events 2 * 105 bits at
+    # 100 Hz (5-byte frames: the session)
+    assert [frame_bits(n) for n in (5, 8)] == [105, 135]
+    assert load.average_fraction == pytest.approx((540_000 + 2_100 + 21_000) / 1e6)
     # slot 0: the 1 kHz frames, the host heartbeat and both event frames
-    assert load.worst_slot_fraction == pytest.approx((510 + 85 + 170) / 1000)
+    assert load.worst_slot_fraction == pytest.approx((540 + 105 + 210) / 1000)
     assert load.hyperperiod_ms == 100 and load.worst_slot_ms == 0
 
 
@@ -104,10 +106,10 @@ def test_agv_bus_has_the_agv_frames_only() -> None:
 def test_agv_bus_figures() -> None:
     load = bus_load(AGV_BUS)
     # 1 kHz: WHEEL_CMD 115 + READING_HEADS 135 + WHEEL_ODOMETRY 115 + RANGE_SENSOR 95 bits;
-    # 10 Hz heartbeats 2 * 85; events 2 * 85 bits at 100 Hz
+    # 10 Hz heartbeats 2 * 105; events 2 * 105 bits at 100 Hz
     assert [frame_bits(n) for n in (6, 8, 4)] == [115, 135, 95]
-    assert load.average_fraction == pytest.approx((460_000 + 1_700 + 17_000) / 1e6)
-    assert load.worst_slot_fraction == pytest.approx((460 + 85 + 170) / 1000)
+    assert load.average_fraction == pytest.approx((460_000 + 2_100 + 21_000) / 1e6)
+    assert load.worst_slot_fraction == pytest.approx((460 + 105 + 210) / 1000)
 
 
 def test_phase_offsets_decide_the_worst_slot() -> None:

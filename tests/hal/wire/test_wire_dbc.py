@@ -13,25 +13,26 @@ from rtloop.hal.wire.layout import FRAMES
 
 E2E = ("CRC", "Counter")
 HEADS = tuple(f"Head{h}{f}" for h in range(1, 5) for f in ("Guide", "Code", "Sync", "CodeLatched"))
-JOINT = E2E + ("TorqueEnabled", "TorqueLimited", "Fault", "Position", "Velocity")
-FAULT = E2E + ("Active", "Channel", "FaultCode")
+JOINT = E2E + ("TorqueEnabled", "TorqueLimited", "Fault", "Position", "Velocity",
+               "CmdCounter", "CmdAge")
+FAULT = E2E + ("Active", "Channel", "FaultCode", "Session")
 # As documented in docs/wire-protocol.md: (ID, sender, length, cycle ms, signals).
 DOCUMENTED = {
-    "CONTROL": (0x010, "HOST", 3, None, E2E + ("Target", "Request")),
-    "ARM_FAULT": (0x020, "ARM_DRIVE", 3, None, FAULT),
-    "AGV_FAULT": (0x021, "AGV_DRIVE", 3, None, FAULT),
-    "TORQUE_CMD": (0x110, "HOST", 8, 1, E2E + ("Torque1", "Torque2", "Torque3")),
-    "JOINT1_STATE": (0x111, "ARM_DRIVE", 7, 1, JOINT),
-    "JOINT2_STATE": (0x112, "ARM_DRIVE", 7, 1, JOINT),
-    "JOINT3_STATE": (0x113, "ARM_DRIVE", 7, 1, JOINT),
-    "WHEEL_CMD": (0x120, "HOST", 6, 1, E2E + ("LeftSpeed", "RightSpeed")),
+    "CONTROL": (0x010, "HOST", 5, None, E2E + ("Target", "Request", "Session")),
+    "ARM_FAULT": (0x020, "ARM_DRIVE", 5, None, FAULT),
+    "AGV_FAULT": (0x021, "AGV_DRIVE", 5, None, FAULT),
+    "TORQUE_CMD": (0x110, "HOST", 8, 1, E2E + ("SessionTag", "Torque1", "Torque2", "Torque3")),
+    "JOINT1_STATE": (0x111, "ARM_DRIVE", 8, 1, JOINT),
+    "JOINT2_STATE": (0x112, "ARM_DRIVE", 8, 1, JOINT),
+    "JOINT3_STATE": (0x113, "ARM_DRIVE", 8, 1, JOINT),
+    "WHEEL_CMD": (0x120, "HOST", 6, 1, E2E + ("SessionTag", "LeftSpeed", "RightSpeed")),
     "READING_HEADS": (0x121, "AGV_DRIVE", 8, 1,
                       E2E + HEADS + tuple(f"Head{h}SyncEdges" for h in range(1, 5))),
     "WHEEL_ODOMETRY": (0x122, "AGV_DRIVE", 6, 1, E2E + ("LeftTicks", "RightTicks")),
     "RANGE_SENSOR": (0x123, "AGV_DRIVE", 4, 1, E2E + ("Valid", "Distance")),
-    "HOST_HEARTBEAT": (0x780, "HOST", 3, 100, E2E + ("State",)),
-    "ARM_HEARTBEAT": (0x781, "ARM_DRIVE", 3, 100, E2E + ("State",)),
-    "AGV_HEARTBEAT": (0x782, "AGV_DRIVE", 3, 100, E2E + ("State",)),
+    "HOST_HEARTBEAT": (0x780, "HOST", 5, 100, E2E + ("State", "Session")),
+    "ARM_HEARTBEAT": (0x781, "ARM_DRIVE", 5, 100, E2E + ("State", "Session")),
+    "AGV_HEARTBEAT": (0x782, "AGV_DRIVE", 5, 100, E2E + ("State", "Session")),
 }
 
 

@@ -77,7 +77,7 @@ def test_range_sensor_no_reading_is_valid_zero() -> None:
 
 @given(left=st.integers(-32768, 32767), right=st.integers(-32768, 32767), counter=counters)
 def test_wheel_command_round_trip_on_the_grid(left: int, right: int, counter: int) -> None:
-    got = decode_wheel_command(encode_wheel_command(left * 0.001, right * 0.001, counter))
+    got = decode_wheel_command(encode_wheel_command(left * 0.001, right * 0.001, counter, 7))
     assert round(got.left_speed_m_s / 0.001) == left
     assert round(got.right_speed_m_s / 0.001) == right
 
@@ -108,21 +108,21 @@ def test_fault_round_trip(node: str, code: FaultCode, active: bool, channel: int
 
 
 @pytest.mark.parametrize(("call", "match"), [
-    (lambda: encode_torque_command((0.0, 3276.8, 0.0), 0),
+    (lambda: encode_torque_command((0.0, 3276.8, 0.0), 0, 1),
      r"TORQUE_CMD\.Torque2 = 3276\.8 N\.m is outside \[-3276\.8, 3276\.7\] N\.m"),
-    (lambda: encode_torque_command((math.nan, 0.0, 0.0), 0),
+    (lambda: encode_torque_command((math.nan, 0.0, 0.0), 0, 1),
      r"TORQUE_CMD\.Torque1 = nan: must be a finite number"),
-    (lambda: encode_torque_command((0.0, 0.0), 0), "has 2 values, expected 3"),
-    (lambda: encode_torque_command((0.0, 0.0, 0.0), 16),
+    (lambda: encode_torque_command((0.0, 0.0), 0, 1), "has 2 values, expected 3"),
+    (lambda: encode_torque_command((0.0, 0.0, 0.0), 16, 1),
      r"TORQUE_CMD\.Counter = 16: must be an int in 0\.\.15"),
-    (lambda: encode_torque_command((0.0, 0.0, 0.0), 1.0), r"Counter = 1\.0"),
+    (lambda: encode_torque_command((0.0, 0.0, 0.0), 1.0, 1), r"Counter = 1\.0"),
     (lambda: encode_joint_state(3, 60.0, 0.0, 0),
      r"JOINT3_STATE\.Position = 60\.0 rad is outside \[-50\.2655, 50\.2655\] rad"),
     (lambda: encode_joint_state(1, 0.0, 40.0, 0),
      r"JOINT1_STATE\.Velocity = 40\.0 rad/s is outside \[-32\.768, 32\.767\] rad/s"),
     (lambda: encode_joint_state(4, 0.0, 0.0, 0), "joint = 4: must be 1, 2 or 3"),
     (lambda: encode_joint_state(1, 0.0, 0.0, 0, counts_per_rev=0), "counts_per_rev = 0"),
-    (lambda: encode_wheel_command(0.0, -33.0, 0),
+    (lambda: encode_wheel_command(0.0, -33.0, 0, 1),
      r"WHEEL_CMD\.RightSpeed = -33\.0 m/s is outside"),
     (lambda: encode_wheel_odometry(65536, 0, 0),
      r"WHEEL_ODOMETRY\.LeftTicks = 65536 ticks is outside \[0, 65535\]"),
@@ -138,7 +138,7 @@ def test_fault_round_trip(node: str, code: FaultCode, active: bool, channel: int
      r"HOST_HEARTBEAT\.State = 9: not a NodeState; valid: INIT=0"),
     (lambda: encode_fault("ARM_DRIVE", FaultCode.ESTOP, True, 8, 0),
      r"ARM_FAULT\.Channel = 8: must be an int in 0\.\.7"),
-    (lambda: decode_joint_state(b"\x00" * 8, 1), "JOINT1_STATE: payload is 8 bytes, expected 7"),
+    (lambda: decode_joint_state(b"\x00" * 7, 1), "JOINT1_STATE: payload is 7 bytes, expected 8"),
 ])
 def test_bad_input_gives_one_clear_error(call, match: str) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(ValueError, match=match):
@@ -146,17 +146,17 @@ def test_bad_input_gives_one_clear_error(call, match: str) -> None:  # type: ign
 
 
 def test_torque_bounds_are_accepted_exactly() -> None:
-    data = encode_torque_command((TORQUE_MIN_NM, TORQUE_MAX_NM, 0.0), 0)
-    assert CODECS["TORQUE_CMD"].unpack(data)[2:] == [-32768, 32767, 0]
+    data = encode_torque_command((TORQUE_MIN_NM, TORQUE_MAX_NM, 0.0), 0, 1)
+    assert CODECS["TORQUE_CMD"].unpack(data)[3:] == [-32768, 32767, 0]
 
 
 def test_saturating_helper_clamps_into_the_wire_range() -> None:
     assert saturate_torques_nm((5000.0, -5000.0, 12.5)) == (3276.7, -3276.8, 12.5)
-    encode_torque_command(saturate_torques_nm((1e9, -1e9, 0.0)), 0)
+    encode_torque_command(saturate_torques_nm((1e9, -1e9, 0.0)), 0, 1)
 
 
 def test_undefined_enum_on_the_wire_is_named_on_decode() -> None:
-    bad = CODECS["HOST_HEARTBEAT"].pack([0, 0, 200])
+    bad = CODECS["HOST_HEARTBEAT"].pack([0, 0, 200, 0])
     with pytest.raises(ValueError, match=r"HOST_HEARTBEAT\.State = 200: not a NodeState"):
         decode_heartbeat(bad, "HOST")
 
