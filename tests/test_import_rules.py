@@ -223,7 +223,7 @@ def test_sim_backend_and_the_run_command_load_no_python_can() -> None:
 
 def test_wire_codec_loads_neither_cantools_nor_can() -> None:
     assert _loaded_after("import rtloop.hal.wire, rtloop.hal.wire.busload\n"
-                         "rtloop.hal.wire.encode_torque_command((1.0, 2.0, 3.0), 0)") == []
+                         "rtloop.hal.wire.encode_torque_command((1.0, 2.0, 3.0), 0, 1)") == []
 
 
 def test_firmware_node_loads_no_python_can_until_it_opens_a_bus() -> None:

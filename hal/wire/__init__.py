@@ -75,6 +75,7 @@ from rtloop.hal.wire.layout import (
 from rtloop.hal.wire.system import (
     ControlCommand,
     FaultReport,
+    capture_crc_failures,
     Heartbeat,
     decode_control,
     decode_fault,
@@ -86,7 +87,7 @@ from rtloop.hal.wire.system import (
 
 __all__ = [
     "AGV_FAULT_ID", "AGV_HEARTBEAT_ID", "ARM_FAULT_ID", "CMD_AGE_UNKNOWN", "SESSION_FRAMES",
-    "check_session", "seal_session", "session_tag",
+    "capture_crc_failures", "check_session", "seal_session", "session_tag",
     "ARM_HEARTBEAT_ID", "CODECS", "CONTROL_ID", "ENCODER_COUNTS_PER_REV", "FRAMES",
     "FRAMES_BY_ID", "FRESH", "HOST_HEARTBEAT_ID", "JOINT_STATE_IDS", "RANGE_SENSOR_ID",
     "READING_HEADS_ID",

@@ -13,11 +13,13 @@ Node states, requests and fault codes are the DBC value tables, generated as Int
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 from rtloop.hal.wire._dbc_table import ControlRequest, ControlTarget, FaultCode, NodeState
 from rtloop.hal.wire.codec import CODECS, raw_counter
-from rtloop.hal.wire.layout import FRAMES, FrameSpec, require_signals
+from rtloop.hal.wire.e2e import SESSION_FRAMES, crc_ok
+from rtloop.hal.wire.layout import FRAMES, FRAMES_BY_ID, FrameSpec, require_signals
 
 HEARTBEAT_FRAMES = {"HOST": "HOST_HEARTBEAT", "ARM_DRIVE": "ARM_HEARTBEAT",
                     "AGV_DRIVE": "AGV_HEARTBEAT"}
@@ -143,3 +145,34 @@ def decode_fault(data: bytes | bytearray, node: str) -> FaultReport:
     _, counter, active, channel, code, session = CODECS[spec.name].unpack(data)
     return FaultReport(node, FaultCode(_enum(FaultCode, code, f"{spec.name}.FaultCode")),
                        bool(active), channel, counter, session)
+
+
+_SESSION_SOURCES = {FRAMES[name].frame_id: name
+                    for name in (*HEARTBEAT_FRAMES.values(), *FAULT_FRAMES.values())
+                    if name != "HOST_HEARTBEAT"}
+
+
+def capture_crc_failures(frames: Iterable[tuple[int, bytes]]) -> list[tuple[int, bytes]]:
+    """The frames of a capture (in bus order) that fail their E2E CRC.
+
+    A session-bound command is checked in the session the capture named last: a drive's
+    heartbeat or fault report, or a CONTROL ARM (whose CRC passed); before any, it fails.
+    Frames with IDs outside the DBC are not checked.
+    """
+    failed: list[tuple[int, bytes]] = []
+    session: int | None = None
+    for fid, data in frames:
+        spec = FRAMES_BY_ID.get(fid)
+        if spec is None:
+            continue
+        bound = spec.name in SESSION_FRAMES
+        if bound and session is None:
+            failed.append((fid, data))
+            continue
+        if not crc_ok(spec, data, session if bound else None):
+            failed.append((fid, data))
+        elif fid in _SESSION_SOURCES:
+            session = CODECS[spec.name].unpack(data)[spec.index("Session")]
+        elif fid == _CONTROL.frame_id and CODECS["CONTROL"].unpack(data)[3] == ControlRequest.ARM:
+            session = CODECS["CONTROL"].unpack(data)[4]
+    return failed

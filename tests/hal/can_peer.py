@@ -4,8 +4,9 @@ Device side of docs/wire-protocol.md, reduced to what the host tests need: CONTR
 (ARM/ENABLE/DISABLE, in its session: ARM with the nonce it announces, a new nonce after
 DISABLE), a fresh TORQUE_CMD (E2E-checked in the session) advances the plant one period with
 the torque held (zero unless ACTIVE, brake on) and is answered by JOINT1..3_STATE, which echo
-the command (CmdCounter, CmdAge 0); ARM_HEARTBEAT with the session every 100 ms. ``inject`` rewrites the frames of a step, for corrupt, repeated, missing and
-extra frames. ``applied`` records (state, torques) per command, so tests can see what the
+the command (CmdCounter, CmdAge 0); ARM_HEARTBEAT with the session every 100 ms.
+``inject`` rewrites the frames of a step, for corrupt, repeated, missing and extra frames.
+``applied`` records (state, torques) per command, so tests can see what the
 drive was told. The full firmware (watchdog, faults, paced mode) is ``firmware_sim``.
 """
 

@@ -99,8 +99,9 @@ def test_the_agv_backend_is_the_can_backend_with_another_profile() -> None:
 
 def test_the_zero_command_is_both_wheels_stopped_on_the_wire() -> None:
     settings = parse_url("virtual://x?plant=agv")[1]
-    payload, clipped = AGV_PROFILE.encode_command(settings, AGV_PROFILE.shape.zero_command(), 5)
-    assert payload == encode_wheel_command(0.0, 0.0, 5) and not clipped
+    payload, clipped = AGV_PROFILE.encode_command(settings, AGV_PROFILE.shape.zero_command(), 5,
+                                                  0x0100)
+    assert payload == encode_wheel_command(0.0, 0.0, 5, 0x0100) and not clipped
 
 
 def test_no_agv_heartbeat_names_the_agv_frame() -> None:

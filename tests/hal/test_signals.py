@@ -29,8 +29,9 @@ SIGNALS = [(signal.SIGINT, 130, "sigint"), (signal.SIGTERM, 143, "sigterm")]
 ACT_WITHIN_S = 1.0
 
 
-@pytest.mark.parametrize("wait_option", ["heartbeat_ms=20000", "heartbeat_ms=0"],
-                         ids=["heartbeat-wait", "first-state-poll"])
+# (configure() always waits for the drive's heartbeat first: it names the session, so a
+# drive that never answers is met there, never in the first-state poll)
+@pytest.mark.parametrize("wait_option", ["heartbeat_ms=20000"], ids=["heartbeat-wait"])
 @pytest.mark.parametrize("sig, code, outcome", SIGNALS)
 def test_a_signal_while_configure_waits_for_the_drive(
         tmp_path: Path, wait_option: str, sig: signal.Signals, code: int, outcome: str) -> None:
@@ -42,7 +43,7 @@ def test_a_signal_while_configure_waits_for_the_drive(
                               "--stepped", "--duration", "5", "--log", str(log))
             try:
                 wait_holding_port(host, fw.path)
-                time.sleep(0.3)  # inside the wait (the first-state poll gives up after 2 s)
+                time.sleep(0.3)  # inside the wait
                 host.send_signal(sig)
                 run = finish(host)
             finally:

@@ -31,7 +31,8 @@ def _run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str]:
 def test_status_estop_clear_fault_over_virtual(capsys: pytest.CaptureFixture[str]) -> None:
     with firmware_virtual(lockstep=True) as (url, _):
         code, line = _run(capsys, "status", url)
-        assert code == 0 and re.search(r"ARM_DRIVE IDLE, heartbeat \d+ ms ago$", line), line
+        assert code == 0 and re.search(r"ARM_DRIVE IDLE, session 0x[0-9A-F]{4}, heartbeat \d+ "
+                                       r"ms ago$", line), line
         assert "AGV_DRIVE" not in line           # only the units that answer
         code, line = _run(capsys, "estop", url)
         assert code == 0 and "stopped: ARM_DRIVE" in line, line

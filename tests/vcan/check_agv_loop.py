@@ -11,7 +11,8 @@ The inputs are those of tests/vcan/agv_loop.sh: `rtloop firmware --plant agv --l
 recording vcan0. Checks (each failure is printed on one line; exit 1 if any):
 
 - frames: the capture and the host's own log hold frames, every frame decodes against the DBC
-  (cantools, strict lengths and ranges) with a valid E2E CRC (hal.wire.crc_ok); both
+  (cantools, strict lengths and ranges) with a valid E2E CRC (commands in their session:
+  hal.wire.capture_crc_failures); both
   directions are present (WHEEL_CMD in; READING_HEADS, WHEEL_ODOMETRY, RANGE_SENSOR out); every
   WHEEL_CMD the host logged was on the bus (same payloads, same order), at least one per cycle;
 - the mission: result.json says stopped at --destination-m without a collision (and, with
@@ -55,7 +56,7 @@ from rtloop.hal.wire import (
     READING_HEADS_ID,
     WHEEL_CMD_ID,
     WHEEL_ODOMETRY_ID,
-    crc_ok,
+    capture_crc_failures,
 )
 
 TRUTH_FORMAT = "rtloop-agv-truth/1"     # firmware_sim.app.TruthLog
@@ -74,8 +75,7 @@ def check_frames(name: str, frames: list[tuple[int, bytes]]) -> list[str]:
     ids = {fid for fid, _ in frames}
     problems = [f"{name}: no frame 0x{need:03X} ({FRAMES_BY_ID[need].name})"
                 for need in NEEDED_IDS if need not in ids]
-    bad_crc = [(fid, data) for fid, data in frames
-               if fid in FRAMES_BY_ID and not crc_ok(FRAMES_BY_ID[fid], data)]
+    bad_crc = capture_crc_failures(frames)   # commands in the session the capture names
     if bad_crc:
         fid, data = bad_crc[0]
         problems.append(f"{name}: {len(bad_crc)} frames fail the E2E CRC, first "

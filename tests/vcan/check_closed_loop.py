@@ -7,7 +7,8 @@
 Checks (each failure is printed on one line; exit 1 if any):
 - the candump capture (`candump -L` of vcan0) and the host's own python-can log both hold
   frames, and every frame decodes against the DBC (cantools, strict lengths and ranges) with a
-  valid E2E CRC (hal.wire.crc_ok); both directions are present (TORQUE_CMD and JOINT1..3_STATE);
+  valid E2E CRC (commands in their session: hal.wire.capture_crc_failures); both directions
+  are present (TORQUE_CMD and JOINT1..3_STATE);
 - every TORQUE_CMD the host logged was seen on the bus by candump (same payloads, same order);
 - the run completed with every cycle fresh, the end-effector error below 0.1 mm and the payload
   estimate within 0.1 kg of the truth (0 kg in Fig. 4).
@@ -24,7 +25,7 @@ import cantools
 
 from candump import read_log, undecodable  # tests/vcan/candump.py, next to this script
 from rtloop.hal.log import load_log
-from rtloop.hal.wire import FRAMES_BY_ID, JOINT_STATE_IDS, TORQUE_CMD_ID, crc_ok
+from rtloop.hal.wire import FRAMES_BY_ID, JOINT_STATE_IDS, TORQUE_CMD_ID, capture_crc_failures
 
 MAX_ERROR_MM = 0.1
 MAX_ESTIMATE_ERROR_KG = 0.1
@@ -39,8 +40,7 @@ def check_frames(name: str, frames: list[tuple[int, bytes]]) -> list[str]:
     for need in (TORQUE_CMD_ID, *JOINT_STATE_IDS):
         if need not in ids:
             problems.append(f"{name}: no frame 0x{need:03X} ({FRAMES_BY_ID[need].name})")
-    bad_crc = [(fid, data) for fid, data in frames
-               if fid in FRAMES_BY_ID and not crc_ok(FRAMES_BY_ID[fid], data)]
+    bad_crc = capture_crc_failures(frames)   # commands in the session the capture names
     if bad_crc:
         fid, data = bad_crc[0]
         problems.append(f"{name}: {len(bad_crc)} frames fail the E2E CRC, first "
