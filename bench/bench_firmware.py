@@ -29,19 +29,36 @@ from rtloop.firmware_sim.app import arm_node
 from rtloop.firmware_sim.bus import CanPort
 from rtloop.firmware_sim.node import NodeSettings, NodeThread
 from rtloop.firmware_sim.slcan_pty import SlcanPty
-from rtloop.hal.wire import JOINT_STATE_IDS, TORQUE_CMD_ID, encode_torque_command
+from rtloop.hal.wire import (
+    ARM_HEARTBEAT_ID,
+    JOINT_STATE_IDS,
+    TORQUE_CMD_ID,
+    decode_heartbeat,
+    encode_torque_command,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 CYCLES = 1000
 
 
+def _session(bus: can.BusABC) -> int:
+    """The nonce the drive announces: a lockstep drive steps only on commands of its session."""
+    end = time.monotonic() + 5.0
+    while time.monotonic() < end:
+        msg = bus.recv(0.5)
+        if msg is not None and msg.arbitration_id == ARM_HEARTBEAT_ID:
+            return decode_heartbeat(bytes(msg.data), "ARM_DRIVE").session
+    raise RuntimeError("no ARM_HEARTBEAT within 5 s: is the firmware node running?")
+
+
 def _cycles(bus: can.BusABC, n: int) -> list[float]:
     """Send n zero-torque commands, each after the previous cycle's three states; times, s."""
+    session = _session(bus)
     out = []
     for k in range(n):
         t0 = time.perf_counter()
         bus.send(can.Message(arbitration_id=TORQUE_CMD_ID, is_extended_id=False,
-                             data=encode_torque_command([0.0, 0.0, 0.0], k % 16)))
+                             data=encode_torque_command([0.0, 0.0, 0.0], k % 16, session)))
         got = 0
         while got < 3:
             msg = bus.recv(2.0)

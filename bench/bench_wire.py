@@ -15,14 +15,17 @@ from typing import Any
 from cantools.autosar import apply_profile2_crc, check_profile2_crc
 
 from rtloop.hal.wire import (
+    SESSION_FRAMES,
     E2EReceiver,
     HeadReading,
+    crc_ok,
     decode_joint_state,
     decode_reading_heads,
     decode_torque_command,
     encode_joint_state,
     encode_reading_heads,
     encode_torque_command,
+    frame_spec,
 )
 from rtloop.hal.wire.busload import AGV_BUS, ARM_BUS, bus_load
 from rtloop.hal.wire.codec import CODECS
@@ -58,14 +61,15 @@ def run() -> dict[str, Any]:
     torques = (123.4, -56.7, 8.9)
     heads = [HeadReading(True, False, True, False, 17)] * 4
     cases: dict[str, tuple[Callable[[], object], Callable[[], object], dict[str, Any]]] = {}
-    cmd_values = {"Counter": 3, "Torque1": 123.4, "Torque2": -56.7, "Torque3": 8.9}
+    cmd_values = {"Counter": 3, "SessionTag": 1, "Torque1": 123.4, "Torque2": -56.7,
+                  "Torque3": 8.9}
     state = encode_joint_state(1, 0.7, -0.2, 3, torque_enabled=True)
     state_values = {k: v for k, v in CODECS["JOINT1_STATE"].decode(state).items() if k != "CRC"}
     head_bytes = encode_reading_heads(heads, 3)
     head_values = {k: v for k, v in CODECS["READING_HEADS"].decode(head_bytes).items()
                    if k != "CRC"}
-    cmd = encode_torque_command(torques, 3)
-    cases["TORQUE_CMD"] = (lambda: encode_torque_command(torques, 3),
+    cmd = encode_torque_command(torques, 3, 1)
+    cases["TORQUE_CMD"] = (lambda: encode_torque_command(torques, 3, 1),
                            lambda: decode_torque_command(cmd), cmd_values)
     cases["JOINT1_STATE"] = (lambda: encode_joint_state(1, 0.7, -0.2, 3, torque_enabled=True),
                              lambda: decode_joint_state(state, 1), state_values)
@@ -75,8 +79,11 @@ def run() -> dict[str, Any]:
     for name, (ours_enc, ours_dec, values) in cases.items():
         ct_enc, ct_dec, ct_payload = _cantools_pair(name, values)
         ours_payload = bytes(ours_enc())  # type: ignore[arg-type]
-        assert ours_payload == ct_payload, f"{name}: struct and cantools bytes differ"
-        rx = E2EReceiver.for_frame(name, max_delta_counter=1)
+        # a command's CRC also covers its session (session 1 here), cantools' does not
+        session = 1 if name in SESSION_FRAMES else None
+        assert ours_payload[1:] == ct_payload[1:] and crc_ok(
+            frame_spec(name), ours_payload, session), f"{name}: struct and cantools bytes differ"
+        rx = E2EReceiver.for_frame(name, max_delta_counter=1, session=session)
         row = {
             "struct_encode_us": _us(ours_enc),
             "cantools_encode_us": _us(ct_enc),

@@ -141,9 +141,11 @@ def format_report(node: FirmwareNode, stats: NodeStats) -> list[str]:
         lines.append(f"  drive: final state {device.state.name}; commands fresh "
                      f"{c.commands_fresh}, applied {c.commands_applied}, repeated "
                      f"{c.commands_repeated}, wrong sequence {c.commands_wrong_sequence}, "
-                     f"bad E2E {c.commands_bad_e2e}; watchdog trips {c.watchdog_trips}; "
+                     f"bad E2E {c.commands_bad_e2e}, of another session "
+                     f"{c.commands_foreign}; watchdog trips {c.watchdog_trips}; "
                      f"output limited {c.torque_limited}; controls accepted "
-                     f"{c.controls_accepted}, rejected {c.controls_rejected}")
+                     f"{c.controls_accepted}, rejected {c.controls_rejected} (of another "
+                     f"session {c.controls_wrong_session})")
         lines += [f"  t={e.t_s:9.4f} s  {e.what}" for e in device.drive.events]
     if isinstance(device, AgvDevice):
         p = device.plant

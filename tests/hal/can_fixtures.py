@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import itertools
 import signal
 import subprocess
@@ -54,12 +56,13 @@ def slcan_peer(inject: Inject | None = None, **kwargs: Any) -> Iterator[tuple[st
 
 
 def run_apd(url: str, duration_s: float, stepped: bool = True, max_stale: int = 10,
-            log_path: Any = None) -> SessionResult:
+            log_path: Any = None, max_age_s: float = math.inf) -> SessionResult:
     """The adaptive PD of the case study over ``url`` for ``duration_s``."""
     config = load_config()
     controller = make_regulator("apd", config, true_payload_kg=0.0)
     adapter = ArmAdapter(config.controller.setpoint_rad, config.robot.params.link_lengths_m)
-    spec = RunSpec(url, LoopSettings(config.simulation.period_s, duration_s, max_stale),
+    spec = RunSpec(url, LoopSettings(config.simulation.period_s, duration_s, max_stale,
+                                     max_age_s=max_age_s),
                    stepped=stepped, log_path=log_path)
     return run_session(spec, controller, adapter)
 
@@ -89,11 +92,14 @@ def loop_apd(url: str, duration_s: float, stepped: bool = True, max_stale: int =
 @contextmanager
 def firmware_virtual(lockstep: bool = True, initial_error_mm: float = 0.0,
                      payload_kg: float = 0.0,
-                     torque_ramp_s: float | None = None) -> Iterator[tuple[str, Any]]:
+                     torque_ramp_s: float | None = None,
+                     faults: str = "") -> Iterator[tuple[str, Any]]:
     """firmware_sim's arm node on a fresh virtual bus, in a thread; yields (URL, NodeThread).
 
     ``torque_ramp_s``: the drive's ramp after ENABLE; None = the shipped config's (50 ms).
+    ``faults``: ``rtloop firmware --fault`` specs, separated by spaces.
     """
+    from rtloop.firmware_sim.faults import parse_fault
     from rtloop.firmware_sim.app import LOCKSTEP_WATCHDOG_S, arm_node
     from rtloop.firmware_sim.arm_device import ArmSettings, arm_drive_settings
     from rtloop.firmware_sim.bus import CanPort
@@ -104,6 +110,7 @@ def firmware_virtual(lockstep: bool = True, initial_error_mm: float = 0.0,
     node = arm_node(port, arm=ArmSettings(payload_kg=payload_kg,
                                           initial_error_mm=initial_error_mm or None),
                     node=NodeSettings(lockstep=lockstep),
+                    faults=[parse_fault(f) for f in faults.split()],
                     drive=None if torque_ramp_s is None else arm_drive_settings(
                         load_config(), torque_ramp_s=torque_ramp_s,
                         watchdog_s=LOCKSTEP_WATCHDOG_S if lockstep else 0.005))
