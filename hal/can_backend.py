@@ -212,6 +212,7 @@ class CanBackend(Backend):
         try:
             self._send_heartbeat(NodeState.IDLE)
             self._wait_for_heartbeat(self.settings.heartbeat_s)
+            self._check_not_held()      # before a single command goes out in its session
             self._first_sample()
         except BaseException:
             self._link.close()
@@ -225,13 +226,8 @@ class CanBackend(Backend):
                                 "on the drive (CONTROL CLEAR_FAULT) before activating")
         if self._rx.device_session is None:         # a new nonce since the last DISABLE
             self._wait_for_heartbeat(self.settings.heartbeat_s)
-        state, nonce = self._rx.device_state, self._rx.device_session
-        if state in _HELD:
-            raise CanFaultError(
-                self.description, FaultKind.DEVICE_STATE,
-                f"the drive is {state.name if state else '?'} in session 0x{nonce or 0:04X}, "
-                "held by another host: it is not taken over (stop that host, or `rtloop estop` "
-                "then `rtloop clear-fault`)")
+        self._check_not_held()
+        nonce = self._rx.device_session
         self._held = self._zero
         link = self._link
         assert link is not None and nonce is not None
@@ -332,6 +328,16 @@ class CanBackend(Backend):
         return oldest
 
     # --- configure helpers -------------------------------------------------------------------
+    def _check_not_held(self) -> None:
+        """Refuse a drive that is ARMED or ACTIVE: another host holds its session."""
+        state, session = self._rx.device_state, self._rx.device_session
+        if state in _HELD:
+            raise CanFaultError(
+                self.description, FaultKind.DEVICE_STATE,
+                f"the drive is {state.name if state else '?'} in session 0x{session or 0:04X},"
+                " held by another host: it is not taken over (stop that host, or `rtloop "
+                "estop` then `rtloop clear-fault`)")
+
     def _wait_for_heartbeat(self, limit_s: float) -> None:
         """Wait for a heartbeat that names the drive's session (``heartbeat_ms``)."""
         end = time.monotonic() + limit_s
@@ -384,8 +390,10 @@ class CanBackend(Backend):
         link = self._link
         assert link is not None
         p = self.PROFILE
-        session = self._session or self._rx.device_session
-        if session is None:             # no heartbeat heard: no session to command in
+        # our own session once armed; before, the nonce an IDLE drive announces (polls)
+        session = self._session or (self._rx.device_session
+                                    if self._rx.device_state not in _HELD else None)
+        if session is None:             # no session of ours to command in
             return
         payload, clipped = p.encode_command(self.settings, command, self._tx_command, session)
         if clipped:

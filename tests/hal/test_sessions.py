@@ -63,12 +63,14 @@ def test_a_second_host_cannot_take_over_an_armed_drive() -> None:
             first.configure()
             first.activate()
             assert first.session == node.node.device.drive.session != 0
-            second.configure()
-            with pytest.raises(CanFaultError, match="held by another host") as err:
-                second.activate()
-            assert err.value.kind is FaultKind.DEVICE_STATE
             drive = node.node.device.drive
+            fresh = drive.counts.commands_fresh
+            with pytest.raises(CanFaultError, match="held by another host") as err:
+                second.configure()
+            assert err.value.kind is FaultKind.DEVICE_STATE
             assert drive.state in (NodeState.ARMED, NodeState.ACTIVE)
+            # the second host sent no command at all, not even a poll in the armed session
+            assert drive.counts.commands_fresh == fresh and drive.counts.commands_foreign == 0
         finally:
             second.close()
             first.close()
