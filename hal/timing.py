@@ -59,5 +59,6 @@ def _known_ages(arrays: dict[str, np.ndarray]) -> np.ndarray:
     ages = arrays.get("sample_age_s")
     if ages is None:
         return np.empty(0)
-    ages = ages[arrays["fresh"]]
-    return ages[np.isfinite(ages)]
+    ages = np.asarray(ages[arrays["fresh"]], dtype=float)
+    known: np.ndarray = ages[np.isfinite(ages)]
+    return known
