@@ -25,7 +25,10 @@ Lifecycle (``hal.backend``):
   host heartbeat carries that session (``hal.wire.system``). If the drive reports a latched
   fault (ARM_FAULT, Active = 1), activation is refused (DEVICE_FAULT): a latched fault is
   cleared deliberately (CONTROL CLEAR_FAULT), not by a run. If it is ARMED or ACTIVE, another
-  host holds its session: refused too (DEVICE_STATE), the drive is not taken over.
+  host holds its session: refused too (DEVICE_STATE), the drive is not taken over (and
+  ``configure()`` already refuses it, before a single poll). A drive whose state frames still
+  say torque off ``ENABLE_GRACE_S`` after the ENABLE did not take it (a refused or lost
+  CONTROL): DEVICE_STATE, rather than a loop that runs against a drive applying nothing.
 - ``deactivate()`` sends zero torque, then CONTROL DISABLE. ``close()`` does the same if the
   drive may still be enabled, shuts the bus and flushes the log.
 
@@ -110,6 +113,9 @@ from rtloop.hal.wire.e2e import COUNTER_MODULO
 CONTROL_GAP_S = frame_spec("CONTROL").min_gap_ms * 1e-3
 HOST_HEARTBEAT_PERIOD_S = frame_spec("HOST_HEARTBEAT").cycle_ms * 1e-3
 _HELD = (NodeState.ARMED, NodeState.ACTIVE)
+#: how long after ENABLE a drive's states may still say torque off (samples taken before it
+#: took the request: a paced drive's next periods, a slow guest)
+ENABLE_GRACE_S = 0.25
 FIRST_SAMPLE_TIMEOUT_S = 2.0
 
 
@@ -173,6 +179,7 @@ class CanBackend(Backend):
         self._build: Callable[[list[Any], float, int], AnyMeasurement] = p.measurements(s)
         self._tx_command = self._tx_control = self._tx_heartbeat = 0
         self._session = 0                  # the session we armed the drive with (0 = none)
+        self._enable_sent_s = math.inf
         self._sent_at = [math.nan] * COUNTER_MODULO   # wall time each command counter went
         self._zero = p.shape.zero_command()
         self._held: AnyCommand = self._zero
@@ -239,6 +246,7 @@ class CanBackend(Backend):
         self._session = nonce
         self._send_control(ControlRequest.ARM)
         self._send_control(ControlRequest.ENABLE)
+        self._enable_sent_s = time.monotonic()
         self._send_heartbeat(NodeState.ACTIVE)
 
     def _on_deactivate(self) -> None:
@@ -306,6 +314,14 @@ class CanBackend(Backend):
             fault = p.sample_fault(samples)
             if fault is not None:
                 raise CanFaultError(self.description, FaultKind.DEVICE_FAULT, fault)
+            if p.sample_enabled is not None and not p.sample_enabled(samples) \
+                    and time.monotonic() - self._enable_sent_s > ENABLE_GRACE_S:
+                state = self._rx.device_state
+                raise CanFaultError(
+                    self.description, FaultKind.DEVICE_STATE,
+                    f"the drive does not apply commands {ENABLE_GRACE_S:g} s after ENABLE "
+                    f"(its state frames say torque off; heartbeat: "
+                    f"{state.name if state else 'none'}): ARM or ENABLE was refused or lost")
         if p.drive_limited(samples):
             self.stats.drive_torque_limited += 1
         self._sequence += 1

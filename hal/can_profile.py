@@ -62,6 +62,8 @@ class CanProfile:
         None. drive_limited: True if the device says it limited its output this cycle.
     command_echo: what a sample says of the command it was taken after (``CommandEcho``),
         from which the backend knows its age; None if the state frames do not say.
+    sample_enabled: True if a complete cycle's samples say the drive applies commands (the
+        arm's TorqueEnabled bits); None if the state frames do not say.
     paced_watchdog_s: the device firmware's default command watchdog when it runs paced
         (``rtloop firmware``: the arm 5 ms, the AGV five 10 ms periods), what the host
         plans its time-outs for without ``drive_watchdog_ms`` (``hal.can_settings``).
@@ -79,6 +81,7 @@ class CanProfile:
     sample_fault: Callable[[list[Any]], str | None]
     drive_limited: Callable[[list[Any]], bool]
     command_echo: CommandEcho | None = None
+    sample_enabled: Callable[[list[Any]], bool] | None = None
     paced_watchdog_s: float = PACED_WATCHDOG_S
 
 
@@ -116,10 +119,15 @@ def arm_drive_limited(samples: list[Any]) -> bool:
     return any(s.torque_limited for s in samples)
 
 
+def arm_enabled(samples: list[Any]) -> bool:
+    return all(s.torque_enabled for s in samples)
+
+
 ARM_PROFILE = CanProfile(
     device="arm", shape=PlantShape(n_joints=N_JOINTS), control_target=ControlTarget.ARM_DRIVE,
     heartbeat_name="ARM_HEARTBEAT", state_names="JOINT1..3_STATE",
     frames=lambda settings: arm_frames(settings.counts_per_rev),
     command_id=TORQUE_CMD_ID, encode_command=encode_arm_command,
     measurements=arm_measurements, sample_fault=arm_sample_fault,
-    drive_limited=arm_drive_limited, command_echo=arm_command_echo)
+    drive_limited=arm_drive_limited, command_echo=arm_command_echo,
+    sample_enabled=arm_enabled)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import can
@@ -125,3 +126,27 @@ def test_max_age_must_be_positive() -> None:
     with pytest.raises(ValueError, match="max_age_s = 0.0: must be > 0 s"):
         LoopSettings(0.001, 1.0, max_age_s=0.0)
     assert math.isinf(LoopSettings(0.001, 1.0).max_age_s)
+
+
+def test_a_refused_arm_is_a_fault_not_a_loop_against_an_idle_drive() -> None:
+    # a paced drive streams its states whatever it is told: they say torque off
+    with firmware_virtual(lockstep=False) as (url, node):
+        host = open_backend(url + "?cycle_deadline_ms=1", SteppedClock(), device="arm")
+        assert isinstance(host, CanBackend)
+        try:
+            host.configure()
+            drive = node.node.device.drive
+            announced = drive.session
+            drive._new_session()            # the drive moved on (e.g. rebooted) since
+            assert drive.session != announced
+            host.activate()                 # ARM names the old nonce: refused
+            end = time.monotonic() + 5.0
+            with pytest.raises(CanFaultError, match="does not apply commands") as err:
+                while time.monotonic() < end:
+                    host.read()
+                    host.write(host.shape.zero_command())
+            assert err.value.kind is FaultKind.DEVICE_STATE
+            assert drive.state is NodeState.IDLE
+            assert any("ARM rejected: session" in e.what for e in drive.events)
+        finally:
+            host.close()
