@@ -3,12 +3,23 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 from rtloop.control.robot import Matrix, Vector
 from rtloop.control.tomei3 import Tomei3
 from rtloop.control.types import (NO_LIMIT, JointMeasurement, TorqueCommand, TorqueLimiter,
                            check_gains, check_positive)
+
+if TYPE_CHECKING:
+    from rtloop.control.urdf import UrdfArm
+
+
+class PayloadGravityModel(Protocol):
+    """A model with the Section VI split e(q) = e_A(q) + e_B(q) m_p (Tomei3, UrdfArm)."""
+
+    def gravity_known_part(self, q: Vector) -> Vector: ...
+
+    def gravity_payload_regressor(self, q: Vector) -> Vector: ...
 
 
 class APDState(NamedTuple):
@@ -47,13 +58,12 @@ class AdaptivePD:
         self.payload_estimate_kg: Callable[[APDState], float | None] = lambda s: None
 
     @classmethod
-    def for_payload(cls, arm: Tomei3, nominal_payload_kg: float, kp: Vector, kd: Vector,
+    def for_payload(cls, arm: PayloadGravityModel, nominal_payload_kg: float, kp: Vector, kd: Vector,
                     gamma: float, beta: float, setpoint_rad: Vector,
                     limiter: TorqueLimiter = NO_LIMIT) -> AdaptivePD:
         """Section VI: p = m_p, E = e_B, known part e_A; m^(0) = the nominal payload."""
         def e_b(q: Vector) -> Matrix:
-            b1, b2, b3 = arm.gravity_payload_regressor(q)
-            return ((b1,), (b2,), (b3,))
+            return tuple((b,) for b in arm.gravity_payload_regressor(q))
 
         ctrl = cls(e_b,
                    (nominal_payload_kg,), kp, kd, gamma, beta, setpoint_rad,
@@ -70,6 +80,19 @@ class AdaptivePD:
         ctrl = cls(arm.gravity_regressor, p0, kp, kd, gamma, beta, setpoint_rad, limiter=limiter)
         slope, intercept = arm.params.b_slope_per_kg[0], arm.params.b_0kg[0]
         ctrl.payload_estimate_kg = lambda s: (s.parameter_estimate[0] - intercept) / slope
+        return ctrl
+
+    @classmethod
+    def for_link_parameters(cls, arm: UrdfArm, kp: Vector, kd: Vector, gamma: float,
+                            beta: float, setpoint_rad: Vector,
+                            limiter: TorqueLimiter = NO_LIMIT) -> AdaptivePD:
+        """Eq. (19)-(20) for a URDF arm with p = every link's mass and first moments, E(q)
+        from Pinocchio's regressor, started at ``arm``'s values (its nominal payload)."""
+        ctrl = cls(arm.gravity_regressor, arm.gravity_parameters, kp, kd, gamma, beta,
+                   setpoint_rad, limiter=limiter)
+        i = arm.payload_parameter_index
+        link_kg = arm.gravity_parameters[i] - arm.payload_kg
+        ctrl.payload_estimate_kg = lambda s: s.parameter_estimate[i] - link_kg
         return ctrl
 
     def initial_state(self, measurement: JointMeasurement) -> APDState:

@@ -43,13 +43,20 @@ SCENARIOS = (
 
 
 def initial_offset_rad(setpoint_rad: Vector, error_mm: float,
-                       link_lengths_m: tuple[float, float] = (0.5, 0.5)) -> float:
-    """delta > 0 with |p(q0 - delta (1,1,1)) - p(q0)| = error_mm, by bisection (to 1e-15 rad)."""
+                       link_lengths_m: tuple[float, float] = (0.5, 0.5),
+                       distance: Callable[[Any, Any], Any] | None = None) -> float:
+    """delta > 0 with |p(q0 - delta (1,1,1)) - p(q0)| = error_mm, by bisection (to 1e-15 rad).
+
+    distance: the robot's end-effector distance (``config.robot.end_effector_distance_m``);
+    None: the paper's arm with ``link_lengths_m``.
+    """
     target = error_mm / 1000.0
 
     def err(d: float) -> float:
-        return end_effector_error_m(tuple(x - d for x in setpoint_rad), setpoint_rad,
-                                    link_lengths_m) - target
+        q = tuple(x - d for x in setpoint_rad)
+        if distance is not None:
+            return float(distance(np.asarray(q), np.asarray(setpoint_rad))) - target
+        return end_effector_error_m(q, setpoint_rad, link_lengths_m) - target
 
     lo, hi = 0.0, 0.05
     while err(hi) < 0.0:
@@ -116,13 +123,14 @@ def run_scenario(config: Config, scenario: Scenario, controller: str, duration_s
                  factory: RegulatorFactory = _float_factory,
                  progress: Callable[[float], None] | None = None) -> tuple[SimResult, np.ndarray]:
     q0 = config.controller.setpoint_rad
-    links = config.robot.params.link_lengths_m
-    delta = initial_offset_rad(q0, scenario.initial_error_mm, links)
+    distance = config.robot.end_effector_distance_m
+    delta = initial_offset_rad(q0, scenario.initial_error_mm, distance=distance)
     plant = config.robot.plant(scenario.true_payload_kg)
     ctrl = factory(controller, config, scenario.true_payload_kg)
     result = simulate(plant, ctrl, tuple(x - delta for x in q0), duration_s,
                       config.simulation.period_s, config.simulation.substeps, progress=progress)
-    return result, error_mm(result, q0, links)
+    err: np.ndarray = 1000.0 * distance(result.q_rad, np.asarray(q0))
+    return result, err
 
 
 def config_summary(config: Config, duration_s: float, arithmetic: str) -> dict[str, Any]:

@@ -13,11 +13,14 @@ import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rtloop.control.errors import ConfigError as ConfigError  # re-exported: its old home
 from rtloop.control.tomei3 import ArmParameters, Tomei3
 from rtloop.control.types import TorqueLimiter
+
+if TYPE_CHECKING:
+    from rtloop.control.urdf_config import UrdfRobotConfig
 
 DEFAULT_CONFIG = "tomei3.toml"
 
@@ -34,6 +37,27 @@ class RobotConfig:
 
     def limiter(self) -> TorqueLimiter:
         return TorqueLimiter(self.torque_limit_nm)
+
+    model_name = "tomei3"
+    n_joints = 3
+
+    @property
+    def friction_nm_s_per_rad(self) -> tuple[float, ...]:
+        return self.params.friction_nm_s_per_rad
+
+    def end_effector_distance_m(self, q: Any, q0: Any) -> Any:
+        """Distance of the end effector at each row of ``q`` from where it is at ``q0``, m."""
+        from rtloop.control.tomei3 import end_effector_distance_m
+
+        return end_effector_distance_m(q, q0, self.params.link_lengths_m)
+
+
+def tomei3_robot(config: Config, what: str) -> RobotConfig:
+    """``config.robot`` if it is the closed-form arm, else ConfigError naming ``what``."""
+    if isinstance(config.robot, RobotConfig):
+        return config.robot
+    raise ConfigError(f"{config.source}: {what} exists for [robot] model = 'tomei3' only; "
+                      f"this configuration's robot is model = {config.robot.model_name!r}")
 
 
 @dataclass(frozen=True)
@@ -85,7 +109,7 @@ class DriveConfig:
 @dataclass(frozen=True)
 class Config:
     source: str
-    robot: RobotConfig
+    robot: RobotConfig | UrdfRobotConfig
     controller: ControllerConfig
     tracking: TrackingConfig
     simulation: SimulationConfig
@@ -183,16 +207,10 @@ def load_config(path: str | Path | None = None) -> Config:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: not valid TOML: {exc}") from exc
-    return parse_config(data, source)
+    return parse_config(data, source, None if path is None else path.parent)
 
 
-def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
-    top = _Table(source, "", data)
-    robot_t = top.table("robot")
-    model = robot_t.data.get("model")
-    robot_t.used.add("model")
-    if model != "tomei3":
-        raise ConfigError(f"{source}: [robot] model = {model!r}: the only model is 'tomei3'")
+def _tomei3_robot(robot_t: _Table) -> RobotConfig:
     par = robot_t.table("parameters")
     a0 = par.vector("a_0kg", 8, 0.0, 1e4, "kg m^2")
     a5 = par.vector("a_5kg", 8, 0.0, 1e4, "kg m^2")
@@ -210,15 +228,39 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
         payload_kg=robot_t.number("payload_kg", 0.0, 1e3, "kg"),
         torque_limit_nm=robot_t.vector("torque_limit_nm", 3, 0.0, math.inf, "N m", lo_open=True),
     )
+    from rtloop.control.model_checks import check_tomei3
+
+    check_tomei3(params, robot.payload_kg, robot_t.source)
+    return robot
+
+
+def _urdf_robot(robot_t: _Table, base_dir: Path | None) -> UrdfRobotConfig:
+    from rtloop.control.urdf_config import parse_urdf_robot
+
+    return parse_urdf_robot(robot_t, base_dir)
+
+
+def parse_config(data: dict[str, Any], source: str = "<config>",
+                 base_dir: Path | None = None) -> Config:
+    """Validate ``data``; ``base_dir`` is where a relative ``[robot] urdf`` path starts."""
+    top = _Table(source, "", data)
+    robot_t = top.table("robot")
+    model = robot_t.data.get("model", "tomei3")
+    robot_t.used.add("model")
+    if model not in ("tomei3", "urdf"):
+        raise ConfigError(f"{source}: [robot] model = {model!r}: expected 'tomei3' (the paper's "
+                          "arm, closed form) or 'urdf' (any arm from a URDF file)")
+    robot = _tomei3_robot(robot_t) if model == "tomei3" else _urdf_robot(robot_t, base_dir)
     robot_t.finish()
+    n = robot.n_joints
 
     c = top.table("controller")
     controller = ControllerConfig(
-        setpoint_rad=c.vector("setpoint_rad", 3, -2 * math.pi, 2 * math.pi, "rad"),
+        setpoint_rad=c.vector("setpoint_rad", n, -2 * math.pi, 2 * math.pi, "rad"),
         nominal_payload_kg=c.number("nominal_payload_kg", 0.0, 1e3, "kg"),
-        kp=c.vector("kp", 3, 0.0, 1e7, "N m/rad", lo_open=True),
-        kd=c.vector("kd", 3, 0.0, 1e6, "N m s/rad", lo_open=True),
-        ki=c.vector("ki", 3, 0.0, 1e6, "N m/(rad s)", lo_open=True),
+        kp=c.vector("kp", n, 0.0, 1e7, "N m/rad", lo_open=True),
+        kd=c.vector("kd", n, 0.0, 1e6, "N m s/rad", lo_open=True),
+        ki=c.vector("ki", n, 0.0, 1e6, "N m/(rad s)", lo_open=True),
         gamma=c.number("gamma", 0.0, 1e3, "s", lo_open=True),
         beta=c.number("beta", 0.0, 1e6, "adaptation gain", lo_open=True),
     )
@@ -228,8 +270,8 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
     tracking = TrackingConfig(
         gamma=t.number("gamma", 0.0, 1e3, "s", lo_open=True),
         beta=t.number("beta", 0.0, 1e6, "adaptation gain", lo_open=True),
-        slotine_li_lambda=t.vector("slotine_li_lambda", 3, 0.0, 1e4, "1/s", lo_open=True),
-        slotine_li_kd=t.vector("slotine_li_kd", 3, 0.0, 1e6, "N m s/rad", lo_open=True),
+        slotine_li_lambda=t.vector("slotine_li_lambda", n, 0.0, 1e4, "1/s", lo_open=True),
+        slotine_li_kd=t.vector("slotine_li_kd", n, 0.0, 1e6, "N m s/rad", lo_open=True),
         slotine_li_beta=t.number("slotine_li_beta", 0.0, 1e6, "adaptation gain", lo_open=True),
     )
     t.finish()
@@ -245,7 +287,7 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
 
     top.used.add("fixed")
     fixed = fixed_config_from_dict(data.get("fixed"), source)
-    drive = _drive(top.table("drive")) if "drive" in data else None
+    drive = _drive(top.table("drive"), n) if "drive" in data else None
     top.used.add("drive")
     top.finish()
     return Config(source, robot, controller, tracking, simulation, fixed, drive)
@@ -257,16 +299,16 @@ MAX_TRAVEL_RAD = 8 * 2 * math.pi
 MAX_SPEED_RAD_S = 1e3
 
 
-def _drive(d: _Table) -> DriveConfig:
-    lo = d.vector("position_min_rad", 3, -MAX_TRAVEL_RAD, MAX_TRAVEL_RAD, "rad")
-    hi = d.vector("position_max_rad", 3, -MAX_TRAVEL_RAD, MAX_TRAVEL_RAD, "rad")
+def _drive(d: _Table, n: int = 3) -> DriveConfig:
+    lo = d.vector("position_min_rad", n, -MAX_TRAVEL_RAD, MAX_TRAVEL_RAD, "rad")
+    hi = d.vector("position_max_rad", n, -MAX_TRAVEL_RAD, MAX_TRAVEL_RAD, "rad")
     for i, (a, b) in enumerate(zip(lo, hi)):
         if not a < b:
             raise ConfigError(f"{d.source}: [drive] position_min_rad[{i}] = {a!r} is not below "
                               f"position_max_rad[{i}] = {b!r}: expected min < max (rad)")
     drive = DriveConfig(
         position_min_rad=lo, position_max_rad=hi,
-        velocity_limit_rad_s=d.vector("velocity_limit_rad_s", 3, 0.0, MAX_SPEED_RAD_S, "rad/s",
+        velocity_limit_rad_s=d.vector("velocity_limit_rad_s", n, 0.0, MAX_SPEED_RAD_S, "rad/s",
                                       lo_open=True),
         torque_ramp_s=d.number("torque_ramp_s", 0.0, 10.0, "s", default=0.0),
     )

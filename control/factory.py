@@ -6,10 +6,11 @@ from collections.abc import Callable
 from typing import Any
 
 from rtloop.control.adaptive_pd import AdaptivePD
-from rtloop.control.config import Config
+from rtloop.control.config import Config, tomei3_robot
 from rtloop.control.pd import PDGravity, PDSetpointGravity
 from rtloop.control.pid import PID, PIDGravity
 from rtloop.control.robot import Vector
+from rtloop.control.tomei3 import Tomei3
 
 # name -> (what it is, equation)
 REGULATORS: dict[str, str] = {
@@ -44,6 +45,7 @@ def make_regulator(name: str, config: Config, true_payload_kg: float | None = No
         from rtloop.control.fixed import FIXED_REGULATORS, make_fixed_regulator
 
         base = name[: -len(FIXED_SUFFIX)]
+        tomei3_robot(config, f"controller {name!r} (the fixed-point laws)")
         if base not in FIXED_REGULATORS:
             raise ValueError(f"controller {name!r} is unknown: choose one of {regulator_names()}")
         if setpoint_rad is not None and tuple(setpoint_rad) != config.controller.setpoint_rad:
@@ -65,12 +67,22 @@ def make_regulator(name: str, config: Config, true_payload_kg: float | None = No
         "pid_g": lambda: PIDGravity(nominal, c.kp, c.kd, c.ki, q0, lim),
         "apd": lambda: AdaptivePD.for_payload(nominal, c.nominal_payload_kg, c.kp, c.kd,
                                               c.gamma, c.beta, q0, lim),
-        "apd_params": lambda: AdaptivePD.for_gravity_parameters(
-            nominal, c.nominal_payload_kg, c.kp, c.kd, c.gamma, c.beta, q0, lim),
+        "apd_params": lambda: _apd_params(config, q0),
     }
     if name not in builders:
         raise ValueError(f"controller {name!r} is unknown: choose one of {regulator_names()}")
     return builders[name]()
+
+
+def _apd_params(config: Config, q0: Vector) -> AdaptivePD:
+    """apd_params: (b1, b2) of eq. (36) for tomei3; each link's mass and first moments for
+    a URDF arm (the payload's link includes the nominal payload)."""
+    c, lim = config.controller, config.robot.limiter()
+    nominal = config.robot.plant(c.nominal_payload_kg)
+    if isinstance(nominal, Tomei3):
+        return AdaptivePD.for_gravity_parameters(nominal, c.nominal_payload_kg, c.kp, c.kd,
+                                                 c.gamma, c.beta, q0, lim)
+    return AdaptivePD.for_link_parameters(nominal, c.kp, c.kd, c.gamma, c.beta, q0, lim)
 
 
 def payload_estimate_kg(controller: Any, state: Any) -> float | None:
