@@ -58,8 +58,8 @@ class AdaptivePD:
         self.payload_estimate_kg: Callable[[APDState], float | None] = lambda s: None
 
     @classmethod
-    def for_payload(cls, arm: PayloadGravityModel, nominal_payload_kg: float, kp: Vector, kd: Vector,
-                    gamma: float, beta: float, setpoint_rad: Vector,
+    def for_payload(cls, arm: PayloadGravityModel, nominal_payload_kg: float, kp: Vector,
+                    kd: Vector, gamma: float, beta: float, setpoint_rad: Vector,
                     limiter: TorqueLimiter = NO_LIMIT) -> AdaptivePD:
         """Section VI: p = m_p, E = e_B, known part e_A; m^(0) = the nominal payload."""
         def e_b(q: Vector) -> Matrix:

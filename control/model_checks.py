@@ -128,7 +128,8 @@ def _check_urdf_inertia(robot: UrdfRobotConfig, source: str) -> None:
 
 
 def sampling_box(robot: UrdfRobotConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Where the arm is checked and its bounds sampled: the URDF's joint limits, clipped to [-pi, pi] where they are wider or absent."""
+    """Where the arm is checked and its bounds sampled: the URDF's joint limits, clipped
+    to [-pi, pi] where they are wider or absent."""
     from rtloop.control.urdf import joint_limits
 
     lower, upper = joint_limits(robot.spec)

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from rtloop.control.config import Config
+from rtloop.control.config import Config, RobotConfig
 from rtloop.control.tomei3 import ArmParameters
 
 GRID = 241  # points per axis of the (q2, q3) grid before refinement
@@ -122,6 +122,10 @@ class Bounds:
 
 
 def compute_bounds(config: Config) -> Bounds:
+    if not isinstance(config.robot, RobotConfig):  # a URDF arm: sampled and searched
+        from rtloop.control.urdf_stability import compute_urdf_bounds
+
+        return compute_urdf_bounds(config)
     par = config.robot.params
     true_th = _theta(par, config.robot.payload_kg)
     nom_th = _theta(par, config.controller.nominal_payload_kg)
@@ -142,6 +146,19 @@ def compute_bounds(config: Config) -> Bounds:
     )
 
 
+CLOSED_FORM_METHOD = (f"eq. (36) on a {GRID} x {GRID} grid over (q2, q3), refined around "
+                      "each maximiser")
+
+
+def bounds_method(config: Config) -> str:
+    """How ``compute_bounds`` finds the bounds of this configuration's robot."""
+    if isinstance(config.robot, RobotConfig):
+        return CLOSED_FORM_METHOD
+    from rtloop.control.urdf_stability import METHOD
+
+    return METHOD
+
+
 def _condition(name: str, law: str, value: float, bound: float) -> dict[str, Any]:
     holds = value > bound
     return {"name": name, "law": law, "value": value, "bound": bound, "holds": holds,
@@ -155,7 +172,7 @@ def check_conditions(config: Config, bounds: Bounds | None = None,
     c = config.controller
     kp_m = min(c.kp)
     kd_m, kd_M = min(c.kd), max(c.kd)
-    f_M = max(config.robot.params.friction_nm_s_per_rad)
+    f_M = max(config.robot.friction_nm_s_per_rad)
     first = 2 * b.lambda_max_b / math.sqrt(b.lambda_min_b * kp_m)
     tail = 4 * b.lambda_max_b + b.k_c / math.sqrt(2)
     g21 = max(first, ((kd_M + f_M) ** 2 / (2 * kp_m) + tail) / kd_m)
@@ -164,6 +181,7 @@ def check_conditions(config: Config, bounds: Bounds | None = None,
     t = config.tracking
     return {
         "bounds": asdict(b),
+        "bounds_method": bounds_method(config),
         "gains": {"lambda_min_kp": kp_m, "lambda_min_kd": kd_m, "lambda_max_kd": kd_M,
                   "lambda_max_f": f_M, "gamma": c.gamma, "tracking_gamma": t.gamma,
                   "max_desired_speed_rad_s": speed},

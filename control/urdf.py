@@ -63,7 +63,7 @@ class UrdfSpec:
 
 def _pinocchio() -> Any:
     try:
-        import pinocchio
+        import pinocchio  # type: ignore[import-untyped,import-not-found,unused-ignore]
     except ImportError as exc:  # pragma: no cover - the test extra installs it
         raise ConfigError("[robot] model = 'urdf' needs Pinocchio: pip install 'rtloop[pin]' "
                           "(or pip install pin)") from exc

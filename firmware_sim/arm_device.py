@@ -99,7 +99,7 @@ class ArmSettings:
             return self.q_init_rad
         if self.initial_error_mm:
             delta = initial_offset_rad(q0, self.initial_error_mm,
-                                       config.robot.params.link_lengths_m)
+                                       distance=config.robot.end_effector_distance_m)
             return tuple(x - delta for x in q0)
         return q0
 

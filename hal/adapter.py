@@ -16,6 +16,7 @@ at run time by the device check (``open_backend``'s device argument), not by the
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any, Protocol, TypeAlias, TypeVar
 
 import numpy as np
@@ -65,9 +66,13 @@ class ArmAdapter:
     extras: tuple[str, ...] = ("payload_estimate_kg",)
 
     def __init__(self, setpoint_rad: tuple[float, ...],
-                 link_lengths_m: tuple[float, float] = (0.5, 0.5)) -> None:
+                 link_lengths_m: tuple[float, float] = (0.5, 0.5),
+                 distance: Callable[[Any, Any], Any] | None = None) -> None:
         self.setpoint_rad = tuple(float(x) for x in setpoint_rad)
         self.link_lengths_m = link_lengths_m
+        #: the robot's end-effector distance (``config.robot.end_effector_distance_m``);
+        #: None: the paper's arm with ``link_lengths_m``
+        self.distance = distance
 
     def to_controller(self, m: Measurement) -> JointMeasurement:
         return JointMeasurement(m.stamp_s, m.position_rad, m.velocity_rad_s)
@@ -84,7 +89,9 @@ class ArmAdapter:
     def derive(self, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         q = arrays["q_rad"]
         q0 = np.asarray(self.setpoint_rad)
-        return {"error_mm": 1000.0 * end_effector_distance_m(q, q0, self.link_lengths_m),
+        d = (end_effector_distance_m(q, q0, self.link_lengths_m) if self.distance is None
+             else self.distance(q, q0))
+        return {"error_mm": 1000.0 * d,
                 "joint_error_rad": q - q0}
 
     def summary(self, arrays: dict[str, np.ndarray]) -> dict[str, Any]:

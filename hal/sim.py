@@ -100,8 +100,11 @@ class SimArm:
 def arm_from_config(config: Config) -> SimArm:
     """The simulated arm of a project configuration: [robot] parameters and payload_kg,
     [controller] setpoint_rad, and [simulation] period_s / substeps as the RK4 step."""
+    from rtloop.control.config import tomei3_robot
+
     sim = config.simulation
-    return SimArm(config.robot.params, config.robot.payload_kg,
+    return SimArm(tomei3_robot(config, "sim://tomei3 (the paper's arm)").params,
+                  config.robot.payload_kg,
                   tuple(config.controller.setpoint_rad), sim.period_s / sim.substeps)
 
 
@@ -143,7 +146,8 @@ class SimBackend(Backend):
         o = Options(parsed, cls.GRAMMAR)
         if parsed.target not in MODELS:
             raise o.error(f"unknown model {parsed.target!r}: expected one of {list(MODELS)} "
-                          "(or sim://agv, the AGV)")
+                          "(or sim://arm, the configuration's robot of any model; "
+                          "sim://agv, the AGV)")
         s = SimSettings(
             model=parsed.target,
             payload_kg=o.number("payload_kg", None, 0.0, 1e3, "kg"),

@@ -4,6 +4,7 @@ The registry (:data:`REGISTRY`) has one entry per scheme and device profile (eac
 module states its own grammar in its header)::
 
     sim://tomei3?...              arm   hal.sim           the simulated arm, in-process
+    sim://arm?...                 arm   hal.sim_arm       the configuration's robot (any model)
     sim://agv?track=...           agv   hal.sim_agv       the simulated AGV, in-process
     socketcan://CHANNEL?...       arm   hal.can_backend   Linux SocketCAN (vcan0, can0)
     virtual://NAME?...            arm   hal.can_backend   python-can's in-process virtual bus
@@ -63,6 +64,7 @@ _CAN_AGV = "rtloop.hal.can_agv:CanAgvBackend"
 _CIA402 = "rtloop.hal.cia402:Cia402Backend"
 REGISTRY: tuple[Registration, ...] = (
     Registration("sim", "arm", "rtloop.hal.sim:SimBackend", "sim://tomei3"),
+    Registration("sim", "arm", "rtloop.hal.sim_arm:ModelSimBackend", "sim://arm", target="arm"),
     Registration("sim", "agv", "rtloop.hal.sim_agv:AgvSimBackend", "sim://agv?track=MANIFEST",
                  target="agv"),
     Registration("socketcan", "arm", _CAN, "socketcan://CH"),

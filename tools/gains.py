@@ -46,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"  lambda_m(B)           = {b['lambda_min_b']:10.3f} kg m^2")
     print(f"  lambda_M(B)           = {b['lambda_max_b']:10.3f} kg m^2")
     print(f"  k_C                   = {b['k_c']:10.3f} kg m^2   (eq. 4, sampled maximum)")
+    print(f"  bounds: {report['bounds_method']}")
     print()
     for c in report["conditions"]:
         verdict = "HOLDS" if c["holds"] else "FAILS"

@@ -36,7 +36,7 @@ from rtloop.hal.loop import LoopSettings, Outcome, check_period, fixed_period_s
 from rtloop.hal.realtime import RealtimeOptions, RtItem
 from rtloop.hal.report import format_summary
 from rtloop.hal.session import RunSpec, run_session
-from rtloop.hal.sim import arm_from_config
+from rtloop.hal.sim_arm import plant_for
 from rtloop.hal.url import parse_url
 from rtloop.hal.can_settings import CanSettings, check_slcan_line_rate
 from rtloop.tools.numbers import Number, integer, non_negative, positive, vector
@@ -128,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
                    args.flush_s, meta={"controller": args.controller,
                                        "config": config.source,
                                        "setpoint_rad": list(config.controller.setpoint_rad)},
-                   device="arm", plant=arm_from_config(config), command="rtloop run",
+                   device="arm", plant=plant_for(config, backend_cls), command="rtloop run",
                    config=config)
     bar = None if args.quiet else Progress(f"run {args.controller}")
 
@@ -136,7 +136,8 @@ def run(args: argparse.Namespace) -> int:
         for item in items:
             print(f"real-time {item}", file=sys.stderr)
 
-    adapter = ArmAdapter(config.controller.setpoint_rad, config.robot.params.link_lengths_m)
+    adapter = ArmAdapter(config.controller.setpoint_rad,
+                         distance=config.robot.end_effector_distance_m)
     result = run_session(spec, controller, adapter, progress=bar, on_start=on_start)
     if bar is not None:
         bar.done(result.loop.outcome.value)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from rtloop.control.config import Config
+from rtloop.control.config import Config, tomei3_robot
 from rtloop.control.fixed.controllers import FixedAPD, FixedPD, FixedPID
 from rtloop.control.fixed.derive import Derivation, derive, make_constant
 from rtloop.control.fixed.qformat import INT32_MAX, INT32_MIN
@@ -124,7 +124,8 @@ def make_fixed_regulator(name: str, config: Config, true_payload_kg: float | Non
     elif base == "pd_exact":
         if true_payload_kg is None:
             raise ValueError("pd_exact needs true_payload_kg (the plant's payload, kg)")
-        b = config.robot.params.at_payload(true_payload_kg)[8:]
+        params = tomei3_robot(config, "the fixed-point controllers").params
+        b = params.at_payload(true_payload_kg)[8:]
         unit, bits = d.fixed.torque_unit_nm, d.fixed.min_constant_bits
         g1, g2 = (make_constant(f"gravity_true[b{j + 1}]", b[j] / unit, "torque units", bits,
                                 config.source) for j in range(2))

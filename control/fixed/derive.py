@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from rtloop.control.config import Config
+from rtloop.control.config import Config, tomei3_robot
 from rtloop.control.fixed.qformat import INT32_MAX, QFormat, frac_bits_for
 from rtloop.control.fixed.settings import FixedConfig, FixedConfigError, validate_fixed_config
 from rtloop.control.fixed.trig import CosTable, PhaseConverter
@@ -102,7 +102,7 @@ def derive(config: Config, fixed: FixedConfig | None = None) -> Derivation:
     fx = fixed or FixedConfig()
     src = config.source
     validate_fixed_config(fx, src)
-    c, params = config.controller, config.robot.params
+    c, params = config.controller, tomei3_robot(config, "the fixed-point controllers").params
     period = fx.period_s if fx.period_s is not None else config.simulation.period_s
     n_cpr = fx.counts_per_rev
     r = 2.0 * math.pi / n_cpr
@@ -151,7 +151,7 @@ def derive(config: Config, fixed: FixedConfig | None = None) -> Derivation:
 
 
 def _formats(config: Config, fx: FixedConfig, r: float, src: str) -> dict[str, QFormat]:
-    params, c = config.robot.params, config.controller
+    params, c = tomei3_robot(config, "the fixed-point controllers").params, config.controller
     speed_lsb = fx.max_speed_rad_s / r * 2**fx.velocity_frac_bits
     if speed_lsb > INT32_MAX:
         raise FixedConfigError(
@@ -190,7 +190,7 @@ def _formats(config: Config, fx: FixedConfig, r: float, src: str) -> dict[str, Q
 
 def _check_resolution(config: Config, fx: FixedConfig, r: float, period: float,
                       formats: dict[str, QFormat], src: str) -> None:
-    c, params = config.controller, config.robot.params
+    c, params = config.controller, tomei3_robot(config, "the fixed-point controllers").params
     kp_count = min(c.kp) * r
     if fx.torque_unit_nm > kp_count:
         raise FixedConfigError(
