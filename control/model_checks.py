@@ -19,15 +19,25 @@ positive definite at sampled configurations within the joint limits.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from rtloop.control.errors import ConfigError
 from rtloop.control.tomei3 import ArmParameters
+from rtloop.control.urdf import UrdfArm, UrdfSpec, joint_limits
 
-if TYPE_CHECKING:
-    from rtloop.control.urdf_config import UrdfRobotConfig
+
+class UrdfRobotConfig(Protocol):
+    """What the URDF checks read of ``urdf_config.UrdfRobotConfig`` (which calls them)."""
+
+    @property
+    def spec(self) -> UrdfSpec: ...
+
+    @property
+    def payload_kg(self) -> float: ...
+
+    def plant(self, payload_kg: float | None = None) -> UrdfArm: ...
 
 #: the range of |g| a payload's gravity may imply, m/s^2 (the Earth's is 9.78 to 9.83)
 GRAVITY_RANGE_M_S2 = (9.5, 10.1)
@@ -130,8 +140,6 @@ def _check_urdf_inertia(robot: UrdfRobotConfig, source: str) -> None:
 def sampling_box(robot: UrdfRobotConfig) -> tuple[np.ndarray, np.ndarray]:
     """Where the arm is checked and its bounds sampled: the URDF's joint limits, clipped
     to [-pi, pi] where they are wider or absent."""
-    from rtloop.control.urdf import joint_limits
-
     lower, upper = joint_limits(robot.spec)
     lower = np.where(np.isfinite(lower), np.maximum(lower, -math.pi), -math.pi)
     upper = np.where(np.isfinite(upper), np.minimum(upper, math.pi), math.pi)

@@ -125,7 +125,7 @@ def compute_bounds(config: Config) -> Bounds:
     if not isinstance(config.robot, RobotConfig):  # a URDF arm: sampled and searched
         from rtloop.control.urdf_stability import compute_urdf_bounds
 
-        return compute_urdf_bounds(config)
+        return Bounds(**compute_urdf_bounds(config))
     par = config.robot.params
     true_th = _theta(par, config.robot.payload_kg)
     nom_th = _theta(par, config.controller.nominal_payload_kg)

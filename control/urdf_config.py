@@ -24,16 +24,13 @@ import math
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
 from rtloop.control.errors import ConfigError
 from rtloop.control.types import TorqueLimiter
 from rtloop.control.urdf import STANDARD_GRAVITY_M_S2, UrdfArm, UrdfSpec, joint_names
-
-if TYPE_CHECKING:
-    from rtloop.control.config import _Table
 
 #: where a pip package of robot descriptions keeps them, below its installed files
 PACKAGE_ROOTS = {"example-robot-data": "cmeel.prefix/share/example-robot-data/robots"}
@@ -101,7 +98,7 @@ def resolve_urdf(value: str, package: str | None, base_dir: Path | None, source:
     return str(path.resolve())
 
 
-def _strings(t: _Table, key: str) -> tuple[str, ...]:
+def _strings(t: Any, key: str) -> tuple[str, ...]:
     t.used.add(key)
     value = t.data.get(key, [])
     if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
@@ -110,7 +107,7 @@ def _strings(t: _Table, key: str) -> tuple[str, ...]:
     return tuple(value)
 
 
-def _string(t: _Table, key: str, required: bool = True) -> str | None:
+def _string(t: Any, key: str, required: bool = True) -> str | None:
     t.used.add(key)
     value = t.data.get(key)
     if value is None and not required:
@@ -120,8 +117,9 @@ def _string(t: _Table, key: str, required: bool = True) -> str | None:
     return value
 
 
-def parse_urdf_robot(t: _Table, base_dir: Path | None) -> UrdfRobotConfig:
-    """Read ``[robot]`` of ``model = "urdf"`` (``t``: the table being read)."""
+def parse_urdf_robot(t: Any, base_dir: Path | None) -> UrdfRobotConfig:
+    """Read ``[robot]`` of ``model = "urdf"``; ``t`` is the ``config._Table`` being read
+    (typed Any: config imports this module)."""
     from rtloop.control.model_checks import check_urdf
 
     path = resolve_urdf(str(_string(t, "urdf")), _string(t, "urdf_package", required=False),

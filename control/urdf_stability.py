@@ -22,7 +22,6 @@ import numpy as np
 
 from rtloop.control.config import Config
 from rtloop.control.model_checks import sampling_box
-from rtloop.control.stability import Bounds
 from rtloop.control.urdf import UrdfArm
 from rtloop.control.urdf_config import UrdfRobotConfig
 
@@ -63,8 +62,9 @@ def _search(fn: Callable[[np.ndarray], float], samples: np.ndarray, lower: np.nd
     return max(float(values.max()), _maximise(fn, starts, lower, upper))
 
 
-def compute_urdf_bounds(config: Config) -> Bounds:
-    """M1, M2, lambda_m(B), lambda_M(B) and k_C of a URDF arm (see the module docstring)."""
+def compute_urdf_bounds(config: Config) -> dict[str, float]:
+    """M1, M2, lambda_m(B), lambda_M(B) and k_C of a URDF arm (see the module docstring),
+    by the field names of ``stability.Bounds`` (which builds on this module)."""
     robot = config.robot
     if not isinstance(robot, UrdfRobotConfig):
         raise TypeError("compute_urdf_bounds needs a configuration with [robot] model = 'urdf'")
@@ -85,9 +85,9 @@ def compute_urdf_bounds(config: Config) -> Bounds:
 
     lam_min = min(-_search(eigenvalue(a, 0, -1.0), samples, lower, upper) for a in ends)
     lam_max = max(_search(eigenvalue(a, -1, 1.0), samples, lower, upper) for a in ends)
-    return Bounds(m1=gravity_gain(true_arm), m2=gravity_gain(nominal_arm),
-                  lambda_min_b=lam_min, lambda_max_b=lam_max,
-                  k_c=max(_coriolis_gain(a, samples, lower, upper, rng) for a in ends))
+    return {"m1": gravity_gain(true_arm), "m2": gravity_gain(nominal_arm),
+            "lambda_min_b": lam_min, "lambda_max_b": lam_max,
+            "k_c": max(_coriolis_gain(a, samples, lower, upper, rng) for a in ends)}
 
 
 def _coriolis_gain(arm: UrdfArm, samples: np.ndarray, lower: np.ndarray, upper: np.ndarray,

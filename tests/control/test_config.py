@@ -64,7 +64,7 @@ def test_unknown_and_missing_keys():
         parse_config(data)
     data = _default()
     data["robot"]["model"] = "puma560"
-    with pytest.raises(ConfigError, match="the only model is 'tomei3'"):
+    with pytest.raises(ConfigError, match="model = 'puma560': expected 'tomei3'"):
         parse_config(data)
 
 
