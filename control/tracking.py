@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
-from rtloop.control.robot import Vector
-from rtloop.control.tomei3 import Tomei3
+from rtloop.control.robot import Matrix, Vector
 from rtloop.control.trajectory import TrajectoryPoint
 from rtloop.control.types import (NO_LIMIT, JointMeasurement, TorqueCommand, TorqueLimiter,
                            check_gains, check_positive)
+
+
+class RegressorModel(Protocol):
+    """A model with the regressor of (27): Tomei3 (eq. 36) or a URDF arm (control.urdf)."""
+
+    n: int
+
+    def regressor(self, q: Vector, qd: Vector, qd_r: Vector, qdd_r: Vector) -> Matrix: ...
 
 
 class TrackingState(NamedTuple):
@@ -27,7 +34,7 @@ def _tmatvec(rows: tuple[tuple[float, ...], ...], v: list[float]) -> list[float]
 class _TrackingLaw:
     """What both tracking laws share: the arm model, the reference, theta^(0), the limiter."""
 
-    def __init__(self, arm: Tomei3, trajectory: Callable[[float], TrajectoryPoint],
+    def __init__(self, arm: RegressorModel, trajectory: Callable[[float], TrajectoryPoint],
                  initial_estimate: Vector, limiter: TorqueLimiter) -> None:
         self.arm = arm
         self.trajectory = trajectory
@@ -54,7 +61,7 @@ class AdaptiveTracking(_TrackingLaw):
     zero for the arm of Section VI). Converges when gamma satisfies (30) (Theorem 5).
     """
 
-    def __init__(self, arm: Tomei3, trajectory: Callable[[float], TrajectoryPoint],
+    def __init__(self, arm: RegressorModel, trajectory: Callable[[float], TrajectoryPoint],
                  initial_estimate: Vector, kp: Vector, kd: Vector, gamma: float, beta: float,
                  limiter: TorqueLimiter = NO_LIMIT) -> None:
         super().__init__(arm, trajectory, initial_estimate, limiter)
@@ -88,7 +95,7 @@ class SlotineLi(_TrackingLaw):
     (q_r = q_d - Lambda integral q~ in Tomei's notation, with A = Lambda.)
     """
 
-    def __init__(self, arm: Tomei3, trajectory: Callable[[float], TrajectoryPoint],
+    def __init__(self, arm: RegressorModel, trajectory: Callable[[float], TrajectoryPoint],
                  initial_estimate: Vector, kd: Vector, lam: Vector, beta: float,
                  limiter: TorqueLimiter = NO_LIMIT) -> None:
         super().__init__(arm, trajectory, initial_estimate, limiter)
