@@ -56,7 +56,7 @@ def tomei3_robot(config: Config, what: str) -> RobotConfig:
     """``config.robot`` if it is the closed-form arm, else ConfigError naming ``what``."""
     if isinstance(config.robot, RobotConfig):
         return config.robot
-    raise ConfigError(f"{config.source}: {what} exists for [robot] model = 'tomei3' only; "
+    raise ConfigError(f"{config.source}: {what}: available for [robot] model = 'tomei3' only; "
                       f"this configuration's robot is model = {config.robot.model_name!r}")
 
 

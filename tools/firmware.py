@@ -48,7 +48,7 @@ from types import FrameType
 from typing import Any, Protocol, TextIO
 
 from rtloop.control.casestudy import SCENARIOS
-from rtloop.control.config import load_config
+from rtloop.control.config import load_config, tomei3_robot
 from rtloop.firmware_sim.app import (
     AGV_PERIOD_S,
     AGV_WATCHDOG_PERIODS,
@@ -241,6 +241,7 @@ def _settings(args: argparse.Namespace) -> tuple[ArmSettings, NodeSettings, Driv
     arm = ArmSettings(args.plant, payload, _q_init(args.q_init), error_mm, args.counts_per_rev)
     node = _node_settings(args, 1.0)
     config = load_config(args.config)
+    tomei3_robot(config, "rtloop firmware (the drives of the paper's 3-joint arm)")
     watchdog_s = (args.watchdog_ms / 1e3 if args.watchdog_ms is not None
                   else LOCKSTEP_WATCHDOG_S if args.lockstep else 0.005)
     # the limits of --config (torque, [drive] travel, speed, ramp): the drive enforces them

@@ -19,6 +19,8 @@ examples:
       --duration 5 --log out/run.mcap         # scenario fig4, same result as casestudy
   rtloop run --hal "sim://tomei3?counts_per_rev=65536&noise_rad_s=0.01&seed=3" \\
       --controller pid_g --paced --duration 3
+  rtloop run --config examples/panda.toml --hal "sim://arm?payload_kg=2" --controller apd \\
+      --duration 10                            # any robot of the config (a URDF arm) on sim://arm
 """
 
 from __future__ import annotations

@@ -107,7 +107,7 @@ def test_sim_arm_of_tomei3_urdf_is_sim_tomei3_of_the_paper(tmp_path, capsys):
      "'urdf' with 3 joints: use sim://arm"),
     (PANDA, "sim://arm?q_init=0,0,0", "apd", "sim://arm: q_init has 3 angles: the robot has 7"),
     (TOMEI_URDF, "sim://arm", "apd_fixed",
-     "controller 'apd_fixed' (the fixed-point laws) exists for [robot] model = 'tomei3' only"),
+     "controller 'apd_fixed' (the fixed-point laws): available for [robot] model = 'tomei3' only"),
 ])
 def test_mismatched_robot_and_backend_is_one_clear_error(config, url, controller, message,
                                                          capsys):
