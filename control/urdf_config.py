@@ -129,7 +129,10 @@ def parse_urdf_robot(t: Any, base_dir: Path | None) -> UrdfRobotConfig:
     base = UrdfSpec(path, str(_string(t, "payload_link")), (offset[0], offset[1], offset[2]),
                     _strings(t, "locked_joints"),
                     t.number("gravity_m_s2", 0.0, 100.0, "m/s^2", default=STANDARD_GRAVITY_M_S2))
-    n = len(joint_names(base))
+    try:
+        n = len(joint_names(base))  # builds the model: URDF, joint and link errors
+    except ConfigError as exc:
+        raise ConfigError(f"{t.source}: {exc}") from None
     spec = UrdfSpec(base.path, base.payload_link, base.payload_offset_m, base.locked_joints,
                     base.gravity_m_s2,
                     t.vector("armature_kg_m2", n, 0.0, 1e4, "kg m^2")

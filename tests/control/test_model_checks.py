@@ -141,3 +141,10 @@ def test_an_unknown_model_names_both_models():
     data["robot"]["model"] = "ur5"
     with pytest.raises(ConfigError, match=r"model = 'ur5': expected 'tomei3' .* or 'urdf'"):
         parse_config(data, "arm.toml")
+
+
+def test_a_malformed_urdf_names_the_toml_file_and_the_urdf(tmp_path):
+    path = _urdf_config(tmp_path, "<robot name='x'><link name='a'/><joint")
+    with pytest.raises(ConfigError, match=r"^arm.toml: \[robot\] urdf = '.*arm.urdf': not a "
+                       r"readable URDF"):
+        load_config(path)
