@@ -41,7 +41,7 @@ from rtloop.hal.session import RunSpec, run_session
 from rtloop.hal.sim_arm import plant_for
 from rtloop.hal.url import parse_url
 from rtloop.hal.can_settings import CanSettings, check_slcan_line_rate
-from rtloop.tools.numbers import Number, integer, non_negative, positive, vector
+from rtloop.tools.numbers import Number, integer, non_negative, numbers, positive
 from rtloop.tools.progress import Progress
 
 HELP = "run a controller against a HAL backend (sim://, socketcan://, ...) in the loop"
@@ -57,8 +57,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"regulator: {', '.join(sorted(REGULATORS))}, or a fixed-point one "
                         "(pd_fixed, apd_fixed, ...)")
     p.add_argument("--config", help="TOML configuration (default: the paper's arm)")
-    p.add_argument("--setpoint", metavar="RAD,RAD,RAD", type=vector(3, Number("RAD", "rad",
-                   -1e3, 1e3)), help="set point q0 (default: config)")
+    p.add_argument("--setpoint", metavar="RAD,RAD,...", type=numbers(Number("RAD", "rad",
+                   -1e3, 1e3)), help="set point q0, one angle per joint (default: config)")
     p.add_argument("--duration", type=non_negative("S", "s, 0 = until Ctrl-C"), default=5.0,
                    metavar="S",
                    help="run length in s, 0 = until Ctrl-C (default 5)")
@@ -97,6 +97,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     q0 = args.setpoint
+    if q0 is not None and len(q0) != config.robot.n_joints:
+        raise ValueError(f"--setpoint {','.join(f'{x:g}' for x in q0)}: {len(q0)} angles, but "
+                         f"the robot of {config.source} has {config.robot.n_joints} joints: "
+                         "give one angle per joint")
     if q0 is not None:
         config = dataclasses.replace(
             config, controller=dataclasses.replace(config.controller, setpoint_rad=q0))

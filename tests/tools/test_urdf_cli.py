@@ -115,3 +115,12 @@ def test_mismatched_robot_and_backend_is_one_clear_error(config, url, controller
                  "--duration", "1", "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
+
+
+def test_setpoint_takes_one_angle_per_joint_of_the_configured_robot(capsys):
+    assert main(["run", "--config", PANDA, "--hal", "sim://arm", "--controller", "pd",
+                 "--setpoint", "0,0.5,-1", "--quiet"]) == 2
+    assert ("--setpoint 0,0.5,-1: 3 angles, but the robot of panda.toml has 7 joints"
+            in capsys.readouterr().err)
+    assert main(["run", "--config", PANDA, "--hal", "sim://arm", "--controller", "pd",
+                 "--setpoint", "0,-0.5,0,-2,0,1.5,0.7", "--duration", "0.05", "--quiet"]) == 0
