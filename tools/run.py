@@ -19,6 +19,8 @@ examples:
       --duration 5 --log out/run.mcap         # scenario fig4, same result as casestudy
   rtloop run --hal "sim://tomei3?counts_per_rev=65536&noise_rad_s=0.01&seed=3" \\
       --controller pid_g --paced --duration 3
+  rtloop run --config examples/panda.toml --hal "sim://arm?payload_kg=2" --controller apd \\
+      --duration 10                            # any robot of the config (a URDF arm) on sim://arm
 """
 
 from __future__ import annotations
@@ -37,10 +39,10 @@ from rtloop.hal.loop import LoopSettings, Outcome, check_period, fixed_period_s
 from rtloop.hal.realtime import RealtimeOptions, RtItem
 from rtloop.hal.report import format_summary
 from rtloop.hal.session import RunSpec, run_session
-from rtloop.hal.sim import arm_from_config
+from rtloop.hal.sim_arm import plant_for
 from rtloop.hal.url import parse_url
 from rtloop.hal.can_settings import CanSettings, check_slcan_line_rate
-from rtloop.tools.numbers import Number, integer, non_negative, positive, vector
+from rtloop.tools.numbers import Number, integer, non_negative, numbers, positive
 from rtloop.tools.progress import Progress
 
 HELP = "run a controller against a HAL backend (sim://, socketcan://, ...) in the loop"
@@ -56,8 +58,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"regulator: {', '.join(sorted(REGULATORS))}, or a fixed-point one "
                         "(pd_fixed, apd_fixed, ...)")
     p.add_argument("--config", help="TOML configuration (default: the paper's arm)")
-    p.add_argument("--setpoint", metavar="RAD,RAD,RAD", type=vector(3, Number("RAD", "rad",
-                   -1e3, 1e3)), help="set point q0 (default: config)")
+    p.add_argument("--setpoint", metavar="RAD,RAD,...", type=numbers(Number("RAD", "rad",
+                   -1e3, 1e3)), help="set point q0, one angle per joint (default: config)")
     p.add_argument("--duration", type=non_negative("S", "s, 0 = until Ctrl-C"), default=5.0,
                    metavar="S",
                    help="run length in s, 0 = until Ctrl-C (default 5)")
@@ -100,6 +102,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     q0 = args.setpoint
+    if q0 is not None and len(q0) != config.robot.n_joints:
+        raise ValueError(f"--setpoint {','.join(f'{x:g}' for x in q0)}: {len(q0)} angles, but "
+                         f"the robot of {config.source} has {config.robot.n_joints} joints: "
+                         "give one angle per joint")
     if q0 is not None:
         config = dataclasses.replace(
             config, controller=dataclasses.replace(config.controller, setpoint_rad=q0))
@@ -135,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
                    args.flush_s, meta={"controller": args.controller,
                                        "config": config.source,
                                        "setpoint_rad": list(config.controller.setpoint_rad)},
-                   device="arm", plant=arm_from_config(config), command="rtloop run",
+                   device="arm", plant=plant_for(config, backend_cls), command="rtloop run",
                    config=config)
     bar = None if args.quiet else Progress(f"run {args.controller}")
 
@@ -143,7 +149,8 @@ def run(args: argparse.Namespace) -> int:
         for item in items:
             print(f"real-time {item}", file=sys.stderr)
 
-    adapter = ArmAdapter(config.controller.setpoint_rad, config.robot.params.link_lengths_m)
+    adapter = ArmAdapter(config.controller.setpoint_rad,
+                         distance=config.robot.end_effector_distance_m)
     result = run_session(spec, controller, adapter, progress=bar, on_start=on_start)
     if bar is not None:
         bar.done(result.loop.outcome.value)
