@@ -2,14 +2,18 @@
 
 Every error names the file, the table and key, the value, and the valid range, for
 example ``tomei3.toml: [controller] kp[1] = -5.0 is out of range: expected
-0 < kp <= 1e+07 (N m/rad)``. Unknown keys are rejected with the list of valid ones.
+0 < kp <= 1e+07 (N m/rad)``. Unknown keys are rejected as unknown, naming the closest valid
+key (``gama``: did you mean ``gamma``?) rather than reporting the key it misspells as
+missing. The ``[tracking]`` table is optional (None: the tracking laws cannot be built).
 The paper's arm and gains ship as ``control/data/tomei3.toml`` (the default).
 """
 
 from __future__ import annotations
 
+import difflib
 import math
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -87,7 +91,7 @@ class Config:
     source: str
     robot: RobotConfig
     controller: ControllerConfig
-    tracking: TrackingConfig
+    tracking: TrackingConfig | None  # None: the file has no [tracking] table
     simulation: SimulationConfig
     fixed: Any = None  # control.fixed.FixedConfig: the [fixed] table of the integer controllers
     drive: DriveConfig | None = None  # [drive]; None = the file has none (no travel limits)
@@ -105,10 +109,24 @@ class _Table:
     def _where(self, key: str) -> str:
         return f"{self.source}: [{self.name}] {key}"
 
+    def _misspelt(self, key: str) -> None:
+        """Raise "unknown key" if a key not yet read is close to the missing ``key``.
+
+        A misspelt key (``gama``) would otherwise be reported as the key it misspells being
+        missing; the unknown key is the user's mistake, so it is the one named.
+        """
+        unread = [k for k in self.data if k not in self.used]
+        close = difflib.get_close_matches(key, unread, n=1)
+        if close:
+            where = f"[{self.name}]" if self.name else "the top level"
+            raise ConfigError(f"{self.source}: unknown key {close[0]!r} in {where}: did you "
+                              f"mean {key!r}?")
+
     def table(self, key: str) -> _Table:
         self.used.add(key)
         name = f"{self.name}.{key}" if self.name else key
         if key not in self.data:
+            self._misspelt(key)
             raise ConfigError(f"{self.source}: missing table [{name}]")
         return _Table(self.source, name, self.data[key])
 
@@ -119,6 +137,7 @@ class _Table:
             if key not in self.data:
                 if default is not None:
                     return default
+                self._misspelt(key)
                 raise ConfigError(f"{self._where(key)} is missing: expected a number in {unit}")
             value = self.data[key]
         label = name or key
@@ -137,6 +156,7 @@ class _Table:
                lo_open: bool = False) -> tuple[float, ...]:
         self.used.add(key)
         if key not in self.data:
+            self._misspelt(key)
             raise ConfigError(f"{self._where(key)} is missing: expected {length} numbers in {unit}")
         value = self.data[key]
         if not isinstance(value, list) or len(value) != length:
@@ -147,6 +167,8 @@ class _Table:
 
     def integer(self, key: str, lo: int, hi: int, what: str) -> int:
         self.used.add(key)
+        if key not in self.data:
+            self._misspelt(key)
         value = self.data.get(key)
         if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
             raise ConfigError(f"{self._where(key)} = {value!r}: expected an integer "
@@ -157,7 +179,10 @@ class _Table:
         unknown = sorted(set(self.data) - self.used)
         if unknown:
             where = f"[{self.name}]" if self.name else "the top level"
-            raise ConfigError(f"{self.source}: unknown key(s) {unknown} in {where}; "
+            hints = [f"{k!r} (did you mean {close[0]!r}?)" if close else repr(k)
+                     for k in unknown
+                     for close in [difflib.get_close_matches(k, sorted(self.used), n=1)]]
+            raise ConfigError(f"{self.source}: unknown key(s) {', '.join(hints)} in {where}; "
                               f"valid keys: {sorted(self.used)}")
 
 
@@ -165,8 +190,13 @@ def _pair(values: tuple[float, ...]) -> tuple[float, float]:
     return values[0], values[1]
 
 
-def load_config(path: str | Path | None = None) -> Config:
-    """Read and validate a configuration; ``None`` loads the shipped paper configuration."""
+def load_config(path: str | Path | None = None, overrides: Sequence[str] = ()) -> Config:
+    """Read and validate a configuration; ``None`` loads the shipped paper configuration.
+
+    overrides: ``section.key=value`` strings (``rtloop ... --set``) applied to the file's
+    tables before validation, each value read as a TOML value (``0.01``, ``[1, 2, 3]``,
+    ``"text"``; a bare word is a string), so it is checked exactly as the file's own.
+    """
     if path is None:
         text = resources.files("rtloop.control.data").joinpath(DEFAULT_CONFIG).read_text()
         source = DEFAULT_CONFIG
@@ -183,7 +213,47 @@ def load_config(path: str | Path | None = None) -> Config:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: not valid TOML: {exc}") from exc
-    return parse_config(data, source)
+    for item in overrides:
+        apply_override(data, item, source)
+    if not overrides:
+        return parse_config(data, source)
+    try:
+        return parse_config(data, source)
+    except ConfigError as exc:
+        raise ConfigError(f"{exc} (with --set {' '.join(overrides)})") from None
+
+
+def apply_override(data: dict[str, Any], item: str, source: str = "<config>") -> None:
+    """Set ``section.key=value`` in the parsed TOML ``data`` (see ``load_config``).
+
+    Raises ConfigError naming the override when it is malformed, or its table is not in the
+    file (with the closest table); a key the table does not know, or a value of the wrong
+    type or range, is reported by the validation that follows, as for the file itself.
+    """
+    dotted, eq, text = item.partition("=")
+    path = [p.strip() for p in dotted.split(".")]
+    if not eq or len(path) < 2 or not all(path):
+        raise ConfigError(f"--set {item!r}: expected section.key=value, e.g. "
+                          "controller.gamma=0.01 or controller.kp=[1e4,1e4,1e4]")
+    table: Any = data
+    for depth, name in enumerate(path[:-1]):
+        if not isinstance(table, dict) or not isinstance(table.get(name), dict):
+            have = sorted(k for k, v in table.items() if isinstance(v, dict))
+            close = difflib.get_close_matches(name, have, n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            where = ".".join(path[:depth + 1])
+            raise ConfigError(f"--set {item!r}: {source} has no table [{where}]; {hint}"
+                              f"tables here: {have}")
+        table = table[name]
+    table[path[-1]] = _toml_value(text.strip())
+
+
+def _toml_value(text: str) -> Any:
+    """``text`` as a TOML value; a bare word that is no TOML value is taken as a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
 
 
 def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
@@ -224,15 +294,10 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
     )
     c.finish()
 
-    t = top.table("tracking")
-    tracking = TrackingConfig(
-        gamma=t.number("gamma", 0.0, 1e3, "s", lo_open=True),
-        beta=t.number("beta", 0.0, 1e6, "adaptation gain", lo_open=True),
-        slotine_li_lambda=t.vector("slotine_li_lambda", 3, 0.0, 1e4, "1/s", lo_open=True),
-        slotine_li_kd=t.vector("slotine_li_kd", 3, 0.0, 1e6, "N m s/rad", lo_open=True),
-        slotine_li_beta=t.number("slotine_li_beta", 0.0, 1e6, "adaptation gain", lo_open=True),
-    )
-    t.finish()
+    if "tracking" not in data:
+        top._misspelt("tracking")  # [trackin] is a misspelling, not "no tracking"
+    tracking = _tracking(top.table("tracking")) if "tracking" in data else None
+    top.used.add("tracking")
 
     s = top.table("simulation")
     simulation = SimulationConfig(
@@ -249,6 +314,23 @@ def parse_config(data: dict[str, Any], source: str = "<config>") -> Config:
     top.used.add("drive")
     top.finish()
     return Config(source, robot, controller, tracking, simulation, fixed, drive)
+
+
+#: what a tracking law needs, for the error when a configuration has no [tracking] table
+TRACKING_TABLE_HELP = ("a [tracking] table with gamma, beta, slotine_li_lambda, slotine_li_kd "
+                       "and slotine_li_beta (as in control/data/tomei3.toml)")
+
+
+def _tracking(t: _Table) -> TrackingConfig:
+    tracking = TrackingConfig(
+        gamma=t.number("gamma", 0.0, 1e3, "s", lo_open=True),
+        beta=t.number("beta", 0.0, 1e6, "adaptation gain", lo_open=True),
+        slotine_li_lambda=t.vector("slotine_li_lambda", 3, 0.0, 1e4, "1/s", lo_open=True),
+        slotine_li_kd=t.vector("slotine_li_kd", 3, 0.0, 1e6, "N m s/rad", lo_open=True),
+        slotine_li_beta=t.number("slotine_li_beta", 0.0, 1e6, "adaptation gain", lo_open=True),
+    )
+    t.finish()
+    return tracking
 
 
 #: the widest travel a drive can report: the wire's multi-turn position is +-8 revolutions

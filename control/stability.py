@@ -161,16 +161,20 @@ def check_conditions(config: Config, bounds: Bounds | None = None,
     g21 = max(first, ((kd_M + f_M) ** 2 / (2 * kp_m) + tail) / kd_m)
     speed = max_desired_speed_rad_s
     g30 = max(first, ((kd_M + f_M + b.k_c * speed) ** 2 / (2 * kp_m) + tail) / kd_m)
-    t = config.tracking
+    t = config.tracking  # None: no [tracking] table, so no Theorem 5 to check
+    conditions = [
+        _condition("theorem2", "lambda_m(Kp) > M1", kp_m, b.m1),
+        _condition("theorem3", "lambda_m(Kp) > M1 + M2", kp_m, b.m1 + b.m2),
+        _condition("eq21", "gamma > gamma_min (Theorem 4, adaptive PD)", c.gamma, g21),
+    ]
+    if t is not None:
+        conditions.append(_condition("eq30", "gamma > gamma_min (Theorem 5, adaptive tracking)",
+                                     t.gamma, g30))
     return {
         "bounds": asdict(b),
         "gains": {"lambda_min_kp": kp_m, "lambda_min_kd": kd_m, "lambda_max_kd": kd_M,
-                  "lambda_max_f": f_M, "gamma": c.gamma, "tracking_gamma": t.gamma,
+                  "lambda_max_f": f_M, "gamma": c.gamma,
+                  "tracking_gamma": None if t is None else t.gamma,
                   "max_desired_speed_rad_s": speed},
-        "conditions": [
-            _condition("theorem2", "lambda_m(Kp) > M1", kp_m, b.m1),
-            _condition("theorem3", "lambda_m(Kp) > M1 + M2", kp_m, b.m1 + b.m2),
-            _condition("eq21", "gamma > gamma_min (Theorem 4, adaptive PD)", c.gamma, g21),
-            _condition("eq30", "gamma > gamma_min (Theorem 5, adaptive tracking)", t.gamma, g30),
-        ],
+        "conditions": conditions,
     }

@@ -16,6 +16,7 @@ at run time by the device check (``open_backend``'s device argument), not by the
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any, Protocol, TypeAlias, TypeVar
 
 import numpy as np
@@ -23,6 +24,7 @@ import numpy as np
 from rtloop.control.casestudy import SETTLING_THRESHOLDS_MM, settling_time_s
 from rtloop.control.factory import payload_estimate_kg
 from rtloop.control.tomei3 import end_effector_distance_m
+from rtloop.control.trajectory import TrajectoryPoint
 from rtloop.control.types import JointMeasurement, TorqueCommand
 from rtloop.hal.records import AnyCommand, Command, Measurement
 
@@ -101,3 +103,40 @@ class ArmAdapter:
             "peak_torque_nm": float(np.nanmax(np.abs(arrays["torque_nm"]))),
             "final_payload_estimate_kg": None if np.isnan(est[-1]) else float(est[-1]),
         }
+
+
+class TrackingAdapter(ArmAdapter):
+    """``ArmAdapter`` for a tracking law: the error is measured from the trajectory.
+
+    Derived at save time, besides ArmAdapter's (whose set point is the trajectory's end):
+    ``tracking_error_rad`` = q - q_d(t) and ``tracking_error_mm``, the end-effector distance
+    between q and q_d(t), with t the log's time since the start of the run (the tracking
+    laws' reference time, ``control.tracking_factory.FromFirstSample``). The summary adds
+    their RMS, maximum and final value.
+    """
+
+    def __init__(self, trajectory: Callable[[float], TrajectoryPoint],
+                 link_lengths_m: tuple[float, float] = (0.5, 0.5)) -> None:
+        super().__init__(trajectory(math.inf).position_rad, link_lengths_m)
+        self.trajectory = trajectory
+
+    def derive(self, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        out = super().derive(arrays)
+        q = arrays["q_rad"]
+        qd = np.array([self.trajectory(t).position_rad if math.isfinite(t) else
+                       (math.nan,) * q.shape[1] for t in arrays["t_s"].tolist()],
+                      dtype=float).reshape(q.shape)
+        out["tracking_error_rad"] = q - qd
+        out["tracking_error_mm"] = 1000.0 * end_effector_distance_m(q, qd, self.link_lengths_m)
+        return out
+
+    def summary(self, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+        s = super().summary(arrays)
+        if not s:
+            return s
+        err = self.derive(arrays)["tracking_error_mm"]
+        err = err[~np.isnan(err)]
+        if len(err):
+            s["tracking_error_mm"] = {"rms": float(np.sqrt(np.mean(err ** 2))),
+                                      "max": float(np.max(err)), "final": float(err[-1])}
+        return s

@@ -25,6 +25,10 @@ def summary_rows(r: SessionResult) -> list[tuple[str, str]]:
             rows.append((f"settling < {k}", _fmt(v, " s")))
         rows.append(("peak torque", _fmt(s["peak_torque_nm"], " N m")))
         rows.append(("payload estimate", _fmt(s["final_payload_estimate_kg"], " kg")))
+    if "tracking_error_mm" in s:
+        e = s["tracking_error_mm"]
+        rows.append(("tracking error", f"rms {_fmt(e['rms'])}, max {_fmt(e['max'])}, final "
+                     f"{_fmt(e['final'])} mm"))
     link = s.get("link")
     if link and "state_ok" in link:  # the rtloop profile: E2E-protected state frames
         rows.append(("link frames", f"sent {link['frames_sent']}, received "

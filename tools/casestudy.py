@@ -23,7 +23,8 @@ from typing import Any
 
 from rtloop.control.casestudy import (DEFAULT_CONTROLLERS, SCENARIOS, config_summary, metrics,
                                run_scenario)
-from rtloop.control.config import Config, load_config
+from rtloop.control.config import Config
+from rtloop.tools.config_args import add_set_argument, load_with_overrides
 from rtloop.control.factory import REGULATORS
 from rtloop.tools.numbers import positive
 from rtloop.tools.progress import Progress
@@ -45,6 +46,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--arithmetic", choices=("float", "fixed"), default="float",
                    help="float reference or the integer fixed-point controllers")
     p.add_argument("--config", help="TOML configuration (default: the paper's arm)")
+    add_set_argument(p)
 
 
 def _controllers(spec: str, arithmetic: str) -> list[str]:
@@ -76,7 +78,7 @@ def with_period(config: Config, period_s: float | None) -> Config:
 def run(args: argparse.Namespace) -> int:
     if not 0 < args.duration <= 3600:
         raise ValueError(f"--duration {args.duration}: must be in (0, 3600] s")
-    config = with_period(load_config(args.config), args.period)
+    config = with_period(load_with_overrides(args), args.period)
     names = _controllers(args.controllers, args.arithmetic)
     factories: dict[str, Any] = {"float": None}
     if args.arithmetic == "fixed":

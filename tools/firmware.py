@@ -48,7 +48,7 @@ from types import FrameType
 from typing import Any, Protocol, TextIO
 
 from rtloop.control.casestudy import SCENARIOS
-from rtloop.control.config import load_config
+from rtloop.tools.config_args import add_set_argument, load_with_overrides
 from rtloop.firmware_sim.app import (
     AGV_PERIOD_S,
     AGV_WATCHDOG_PERIODS,
@@ -105,6 +105,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "firmware_sim.app.TruthLog), to score the host's navigator from "
                         "another process (lockstep: line n = the host's cycle n)")
     p.add_argument("--config", help="TOML configuration (default: the paper's arm)")
+    add_set_argument(p)
     p.add_argument("--scenario", choices=[s.name for s in SCENARIOS],
                    help="case-study scenario: sets --payload-kg and --initial-error-mm")
     p.add_argument("--payload-kg", type=non_negative("KG", "kg", 1e3), metavar="KG",
@@ -171,7 +172,8 @@ def _agv(args: argparse.Namespace) -> tuple[NodeFactory, str]:
     """Validate the AGV options; a node factory for the port and the start line."""
     for flag, value in (("--scenario", args.scenario), ("--payload-kg", args.payload_kg),
                         ("--initial-error-mm", args.initial_error_mm),
-                        ("--q-init", args.q_init), ("--config", args.config)):
+                        ("--q-init", args.q_init), ("--config", args.config),
+                        ("--set", args.overrides or None)):
         if value is not None:
             raise ValueError(f"{flag} is an arm option; --plant agv takes --track, "
                              "--obstacles / --obstacle-at-m, --seed, --shape")
@@ -240,7 +242,7 @@ def _settings(args: argparse.Namespace) -> tuple[ArmSettings, NodeSettings, Driv
         payload, error_mm = sc.true_payload_kg, sc.initial_error_mm
     arm = ArmSettings(args.plant, payload, _q_init(args.q_init), error_mm, args.counts_per_rev)
     node = _node_settings(args, 1.0)
-    config = load_config(args.config)
+    config = load_with_overrides(args)
     watchdog_s = (args.watchdog_ms / 1e3 if args.watchdog_ms is not None
                   else LOCKSTEP_WATCHDOG_S if args.lockstep else 0.005)
     # the limits of --config (torque, [drive] travel, speed, ramp): the drive enforces them
@@ -257,7 +259,7 @@ def _arm(args: argparse.Namespace) -> tuple[NodeFactory, str]:
             raise ValueError(f"{flag} is an AGV option: give it with --plant agv")
     arm, node_settings, drive = _settings(args)
     faults = _faults(args)
-    config = load_config(args.config)
+    config = load_with_overrides(args)
     line = (f"firmware: ARM_DRIVE {arm.plant}, {_mode(node_settings)}, watchdog "
             f"{drive.watchdog_s * 1e3:g} ms")
     def make(port: FramePort, truth: TextIO | None = None) -> FirmwareNode:
@@ -315,7 +317,7 @@ def _cia402(args: argparse.Namespace) -> tuple[NodeFactory, str]:
     arm, node_settings, _ = _settings(args)
     faults = _faults(args)
     check_cia402_faults(faults)
-    config = load_config(args.config)
+    config = load_with_overrides(args)
     line = (f"firmware: CIA402_DRIVES {arm.plant}, nodes {','.join(map(str, ids))}, "
             f"{_mode(node_settings)}")
 

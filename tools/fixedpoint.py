@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import argparse
 
-from rtloop.control.config import load_config
+from rtloop.tools.config_args import add_set_argument, load_with_overrides
 from rtloop.control.fixed.adapter import resolve_fixed_config
 from rtloop.control.fixed.derive import derive
 from rtloop.control.fixed.export import WireUnits, render_c, render_json, render_text
@@ -29,6 +29,7 @@ HELP = "print the fixed-point formats and derived integer constants (for porting
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", help="TOML configuration (default: the paper's arm)")
+    add_set_argument(p)
     p.add_argument("--format", choices=("text", "c", "json"), default="text",
                    help="report (default), a C header, or JSON")
     p.add_argument("--table", action="store_true",
@@ -42,7 +43,7 @@ def wire_units() -> WireUnits:
 
 
 def run(args: argparse.Namespace) -> int:
-    config = load_config(args.config)
+    config = load_with_overrides(args)
     d = derive(config, resolve_fixed_config(config, None))
     if args.format == "c":
         print(render_c(d, with_table=True, wire=wire_units()), end="")

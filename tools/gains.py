@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from rtloop.control.config import load_config
+from rtloop.tools.config_args import add_set_argument, load_with_overrides
 from rtloop.control.stability import check_conditions
 from rtloop.tools.numbers import positive
 
@@ -25,6 +25,7 @@ HELP = "check Theorems 2-5 (eqs. 7, 21, 30) for the configured robot and gains"
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", help="TOML configuration (default: the paper's arm)")
+    add_set_argument(p)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--max-desired-speed", type=positive("RAD_S", "rad/s", 1e4), default=1.0,
                    metavar="RAD_S",
@@ -32,7 +33,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    config = load_config(args.config)
+    config = load_with_overrides(args)
     report = check_conditions(config, max_desired_speed_rad_s=args.max_desired_speed)
     if args.json:
         print(json.dumps(report, indent=2))

@@ -19,6 +19,10 @@ examples:
       --duration 5 --log out/run.mcap         # scenario fig4, same result as casestudy
   rtloop run --hal "sim://tomei3?counts_per_rev=65536&noise_rad_s=0.01&seed=3" \\
       --controller pid_g --paced --duration 3
+  rtloop run --hal sim://tomei3 --controller tracking \\
+      --trajectory quintic:T=2,to=0.3,0.6,-1.2 --duration 4   # tracking error in the summary
+  rtloop run --hal sim://tomei3 --controller slotine_li --trajectory path.csv  # t,q1,q2,q3
+  rtloop run --hal sim://tomei3 --controller apd --set controller.gamma=0.2
 """
 
 from __future__ import annotations
@@ -28,10 +32,11 @@ import dataclasses
 import sys
 import traceback
 from pathlib import Path
+from typing import Any
 
-from rtloop.control.config import load_config
 from rtloop.control.factory import REGULATORS, make_regulator
-from rtloop.hal.adapter import ArmAdapter
+from rtloop.control.tracking_factory import QUINTIC_GRAMMAR, TRACKERS, make_tracker
+from rtloop.hal.adapter import ArmAdapter, TrackingAdapter
 from rtloop.hal.loop import LoopSettings, Outcome, check_period, fixed_period_s
 from rtloop.hal.realtime import RealtimeOptions, RtItem
 from rtloop.hal.report import format_summary
@@ -41,6 +46,8 @@ from rtloop.hal.url import parse_url
 from rtloop.hal.can_settings import CanSettings, check_slcan_line_rate
 from rtloop.tools.numbers import Number, integer, non_negative, positive, vector
 from rtloop.tools.progress import Progress
+from rtloop.tools.config_args import add_set_argument, load_with_overrides
+from rtloop.tools.trajectory_arg import load_trajectory
 
 HELP = "run a controller against a HAL backend (sim://, socketcan://, ...) in the loop"
 
@@ -53,8 +60,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="backend URL, e.g. sim://tomei3?payload_kg=0&seed=1")
     p.add_argument("--controller", required=True, metavar="NAME",
                    help=f"regulator: {', '.join(sorted(REGULATORS))}, or a fixed-point one "
-                        "(pd_fixed, apd_fixed, ...)")
+                        f"(pd_fixed, apd_fixed, ...); or a tracking law: "
+                        f"{', '.join(sorted(TRACKERS))} (needs --trajectory)")
+    p.add_argument("--trajectory", metavar="SPEC",
+                   help=f"reference of a tracking law: {QUINTIC_GRAMMAR} (from: default the "
+                        "set point), or a CSV file with columns t, q1..qn (s, rad)")
     p.add_argument("--config", help="TOML configuration (default: the paper's arm)")
+    add_set_argument(p)
     p.add_argument("--setpoint", metavar="RAD,RAD,RAD", type=vector(3, Number("RAD", "rad",
                    -1e3, 1e3)), help="set point q0 (default: config)")
     p.add_argument("--duration", type=non_negative("S", "s, 0 = until Ctrl-C"), default=5.0,
@@ -93,7 +105,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    config = load_config(args.config)
+    config = load_with_overrides(args)
     q0 = args.setpoint
     if q0 is not None:
         config = dataclasses.replace(
@@ -102,9 +114,23 @@ def run(args: argparse.Namespace) -> int:
     backend_cls, settings = parse_url(args.hal, device="arm", command="rtloop run")
     stepped = args.stepped if args.stepped is not None else backend_cls.STEPPED_BY_DEFAULT
     true_payload = getattr(settings, "payload_kg", None)
-    controller = make_regulator(args.controller, config,
-                                true_payload_kg=config.robot.payload_kg if true_payload is None
-                                else true_payload)
+    adapter: ArmAdapter
+    if args.controller in TRACKERS:
+        if args.trajectory is None:
+            raise ValueError(f"--controller {args.controller} follows a trajectory: give "
+                             f"--trajectory {QUINTIC_GRAMMAR} or --trajectory FILE.csv")
+        trajectory = load_trajectory(args.trajectory, config.controller.setpoint_rad)
+        controller: Any = make_tracker(args.controller, config, trajectory)
+        adapter = TrackingAdapter(trajectory, config.robot.params.link_lengths_m)
+    else:
+        if args.trajectory is not None:
+            raise ValueError(f"--trajectory is for a tracking law ({', '.join(sorted(TRACKERS))})"
+                             f"; {args.controller} regulates to the set point (--setpoint)")
+        controller = make_regulator(args.controller, config,
+                                    true_payload_kg=config.robot.payload_kg
+                                    if true_payload is None else true_payload)
+        adapter = ArmAdapter(config.controller.setpoint_rad,
+                             config.robot.params.link_lengths_m)
     built_for = fixed_period_s(controller)  # a fixed-step law's period is the default
     device_period = backend_cls.loop_period_s(settings)  # e.g. CiA 402's 0x1006 (cycle_us)
     period = next(p for p in (args.period, device_period, built_for,
@@ -127,7 +153,9 @@ def run(args: argparse.Namespace) -> int:
     spec = RunSpec(args.hal, loop, stepped, args.log, args.csv, rt, args.spin_us * 1e-6,
                    args.flush_s, meta={"controller": args.controller,
                                        "config": config.source,
-                                       "setpoint_rad": list(config.controller.setpoint_rad)},
+                                       "setpoint_rad": list(config.controller.setpoint_rad),
+                                       **({"trajectory": args.trajectory}
+                                          if args.trajectory else {})},
                    device="arm", plant=arm_from_config(config), command="rtloop run",
                    config=config)
     bar = None if args.quiet else Progress(f"run {args.controller}")
@@ -136,7 +164,6 @@ def run(args: argparse.Namespace) -> int:
         for item in items:
             print(f"real-time {item}", file=sys.stderr)
 
-    adapter = ArmAdapter(config.controller.setpoint_rad, config.robot.params.link_lengths_m)
     result = run_session(spec, controller, adapter, progress=bar, on_start=on_start)
     if bar is not None:
         bar.done(result.loop.outcome.value)

@@ -52,15 +52,16 @@ def test_unknown_and_missing_keys():
     data = _default()
     data["controller"]["kpp"] = 1.0
     with pytest.raises(ConfigError,
-                       match=r"unknown key\(s\) \['kpp'\] in \[controller\]; valid keys"):
+                       match=r"unknown key\(s\) 'kpp' \(did you mean 'kp'\?\) in \[controller\]; "
+                             r"valid keys"):
         parse_config(data)
     data = _default()
     del data["controller"]["kd"]
     with pytest.raises(ConfigError, match=r"\[controller\] kd is missing"):
         parse_config(data)
     data = _default()
-    del data["tracking"]
-    with pytest.raises(ConfigError, match=r"missing table \[tracking\]"):
+    del data["simulation"]
+    with pytest.raises(ConfigError, match=r"missing table \[simulation\]"):
         parse_config(data)
     data = _default()
     data["robot"]["model"] = "puma560"
