@@ -20,6 +20,22 @@ Grammar::
       stale_cycles      ... for this many reads, 0 = for ever (default 0)
       fail_at_s         fault injection: reads raise HalConnectionError from this time
 
+    The bench (``firmware_sim.bench_plant``; each absent by default, and with none given the
+    plant is exactly the rigid arm above; times from configure()):
+      coulomb_nm        Coulomb friction per joint, three values, N m, >= 0 (with stiction:
+                        the arm stops where PD's |Kp q~| <= F_c)
+      disturbance_nm    a torque added to the command, three values, N m ...
+      disturbance_at_s  ... from this time (default 0) ...
+      disturbance_for_s ... for this long, a pulse (default: a step, for ever)
+      payload_change_kg the payload from payload_change_at_s on, kg
+      payload_change_at_s  when (default 0)
+      qd_init           the velocity at which the arm starts, three values, rad/s (default 0)
+      lag_s             first-order actuator lag, time constant, s (default 0: none)
+      velocity_filter_hz  measure velocity as the drive would without a tachometer: the
+                        filtered backward difference of the measured (quantised) positions,
+                        cut-off in Hz (control.velocity_filter, which a controller can also
+                        run); noise_rad_s then does not apply
+
 Example: ``sim://tomei3?payload_kg=0&initial_error_mm=412`` is the plant of scenario fig4.
 
 Semantics (as ``control.simulate``): ``read()`` first integrates the plant up to the
@@ -50,6 +66,8 @@ from typing import TYPE_CHECKING
 from rtloop.control.casestudy import initial_offset_rad
 from rtloop.control.divergence import DivergedError, check_arm_state
 from rtloop.control.tomei3 import ArmParameters, Tomei3
+from rtloop.control.velocity_filter import FilterState, VelocityFilter
+from rtloop.firmware_sim.bench_plant import BenchEffects, BenchPlant
 from rtloop.firmware_sim.encoder import JointSensor
 from rtloop.firmware_sim.plant import ArmPlant
 from rtloop.hal.backend import Backend
@@ -63,7 +81,10 @@ if TYPE_CHECKING:
 
 GRAMMAR = ("sim://tomei3[?payload_kg=KG][&q_init=RAD,RAD,RAD | &initial_error_mm=MM]"
            "[&step_s=S][&counts_per_rev=N][&noise_rad=STD][&noise_rad_s=STD][&seed=N]"
-           "[&stale_at_s=S[&stale_cycles=N]][&fail_at_s=S]")
+           "[&stale_at_s=S[&stale_cycles=N]][&fail_at_s=S][&coulomb_nm=NM,NM,NM]"
+           "[&disturbance_nm=NM,NM,NM[&disturbance_at_s=S][&disturbance_for_s=S]]"
+           "[&payload_change_kg=KG[&payload_change_at_s=S]][&qd_init=RAD_S,RAD_S,RAD_S]"
+           "[&lag_s=S][&velocity_filter_hz=HZ]")
 MODELS = ("tomei3",)
 PAPER_SETPOINT_RAD = (0.0, math.pi / 4, -math.pi / 2)  # Section VI: q0 = (0, pi/4, -pi/2)
 
@@ -122,6 +143,9 @@ class SimSettings:
     stale_cycles: int = 0
     fail_at_s: float | None = None
     arm: SimArm = field(default_factory=SimArm)
+    bench: BenchEffects = field(default_factory=BenchEffects)
+    qd_init_rad_s: tuple[float, ...] | None = None
+    velocity_filter_hz: float | None = None
 
     @property
     def description(self) -> str:
@@ -157,6 +181,9 @@ class SimBackend(Backend):
             stale_at_s=o.number("stale_at_s", None, 0.0, 1e9, "s"),
             stale_cycles=o.integer("stale_cycles", 0, 0, 2**31, "reads, 0 = for ever"),
             fail_at_s=o.number("fail_at_s", None, 0.0, 1e9, "s"),
+            bench=_bench_effects(o),
+            qd_init_rad_s=o.vector("qd_init", 3, "rad/s"),
+            velocity_filter_hz=o.number("velocity_filter_hz", None, 1e-3, 1e6, "Hz"),
         )
         if s.q_init_rad is not None and s.initial_error_mm is not None:
             raise o.error("give q_init or initial_error_mm, not both")
@@ -177,6 +204,8 @@ class SimBackend(Backend):
         super().__init__(settings, clock)
         self.plant: ArmPlant | None = None
         self._sensor: JointSensor | None = None
+        self._velocity_filter: VelocityFilter | None = None
+        self._filter_state: FilterState | None = None
         self._last: Measurement | None = None
         self._t_configure = 0.0
         self._stale_reads = 0
@@ -198,9 +227,18 @@ class SimBackend(Backend):
     def _on_configure(self) -> None:
         s, arm = self.settings, self.settings.arm
         self._t_configure = self.clock.now()
-        self.plant = ArmPlant(arm.plant(s.payload_kg), self.initial_position_rad(),
-                              s.step_s or arm.step_s, self._t_configure)
-        self._sensor = JointSensor(3, s.counts_per_rev, s.noise_rad, s.noise_rad_s, s.seed)
+        model, q_init, step = arm.plant(s.payload_kg), self.initial_position_rad(), \
+            s.step_s or arm.step_s
+        if s.bench.active:
+            self.plant = BenchPlant(model, q_init, step, self._t_configure, s.bench, arm.plant,
+                                    s.qd_init_rad_s)
+        else:  # exactly today's rigid arm
+            self.plant = ArmPlant(model, q_init, step, self._t_configure, s.qd_init_rad_s)
+        noise_rad_s = 0.0 if s.velocity_filter_hz else s.noise_rad_s
+        self._sensor = JointSensor(3, s.counts_per_rev, s.noise_rad, noise_rad_s, s.seed)
+        self._velocity_filter = (None if s.velocity_filter_hz is None
+                                 else VelocityFilter(s.velocity_filter_hz))
+        self._filter_state = None
         self._last = None
         self._stale_reads = 0
         self._sequence = 0
@@ -246,6 +284,11 @@ class SimBackend(Backend):
                 self._stale_reads += 1
                 return self._last.stale_copy()
         q, qd = sensor.measure(plant.q, plant.qd)
+        if self._velocity_filter is not None:  # the drive differentiates its encoder
+            f = self._filter_state
+            f = (self._velocity_filter.initial_state(now, q) if f is None
+                 else self._velocity_filter.step(f, now, q))
+            self._filter_state, qd = f, f.velocity_rad_s
         diverged = check_arm_state(now, q, qd)
         if diverged is not None:  # before Measurement refuses a nan as a bad value
             raise HalDivergedError(f"{self.description}: {diverged}", diverged)
@@ -269,9 +312,31 @@ class SimBackend(Backend):
         the sensor is ideal (no quantisation, no noise: the measurement is the truth); NaN
         before ``configure()``."""
         s = self.settings
-        if not (s.counts_per_rev or s.noise_rad or s.noise_rad_s):
+        if not (s.counts_per_rev or s.noise_rad or s.noise_rad_s or s.velocity_filter_hz):
             return None
         if self.plant is None:
             nan = (float("nan"),) * self.shape.n_joints
             return nan, nan
         return tuple(self.plant.q), tuple(self.plant.qd)
+
+
+def _bench_effects(o: Options) -> BenchEffects:
+    """The bench options of the URL (see the module docstring), checked together."""
+    coulomb = o.vector("coulomb_nm", 3, "N m")
+    if coulomb is not None and min(coulomb) < 0.0:
+        raise o.error(f"coulomb_nm={o.text('coulomb_nm')!r}: expected three frictions >= 0 N m")
+    effects = BenchEffects(
+        coulomb_nm=coulomb,
+        disturbance_nm=o.vector("disturbance_nm", 3, "N m"),
+        disturbance_at_s=o.number("disturbance_at_s", 0.0, 0.0, 1e9, "s") or 0.0,
+        disturbance_for_s=o.number("disturbance_for_s", None, 0.0, 1e9, "s"),
+        payload_change_kg=o.number("payload_change_kg", None, 0.0, 1e3, "kg"),
+        payload_change_at_s=o.number("payload_change_at_s", 0.0, 0.0, 1e9, "s") or 0.0,
+        lag_s=o.number("lag_s", 0.0, 0.0, 10.0, "s") or 0.0,
+    )
+    for option, needs in (("disturbance_at_s", "disturbance_nm"),
+                          ("disturbance_for_s", "disturbance_nm"),
+                          ("payload_change_at_s", "payload_change_kg")):
+        if o.has(option) and not o.has(needs):
+            raise o.error(f"{option} needs {needs}")
+    return effects
