@@ -4,13 +4,17 @@ Runs the four scenarios (initial end-effector error 24 or 412 mm, true payload 5
 0 kg, nominal 5 kg) with each regulator, sampled every 1 ms (``--period``, default the
 config's [simulation] period_s) with the torque held (ZOH) and the arm integrated by RK4,
 and writes DIR/fig1.png .. fig4.png,
-DIR/payload_estimate.png and DIR/metrics.json, and prints the metrics as a table.
+DIR/payload_estimate.png and DIR/metrics.json, and prints the metrics as a table. With
+--logs, each run's time series too, as DIR/logs/SCENARIO_CONTROLLER.npz in the run-log
+format (``rtloop.hal.log.load`` reads it; ``rtloop plot`` draws and overlays it): t_s, q_rad,
+qd_rad_s, torque_nm, payload_estimate_kg, error_mm and joint_error_rad, one row per period.
 
 examples:
   rtloop casestudy --out out/casestudy
   rtloop casestudy --out /tmp/cs --duration 5 --controllers pd,apd
   rtloop casestudy --out out/fixed --arithmetic fixed     # integer controllers + overlay figure
   rtloop casestudy --out /tmp/cs402 --period 0.00205      # at the CiA 402 profile's 2.05 ms
+  rtloop casestudy --out out/cs --logs && rtloop plot out/cs/logs/fig4_*.npz --out fig4.png
 """
 
 from __future__ import annotations
@@ -21,11 +25,15 @@ import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from rtloop.control.casestudy import (DEFAULT_CONTROLLERS, SCENARIOS, config_summary, metrics,
                                run_scenario)
 from rtloop.control.config import Config
 from rtloop.tools.config_args import add_set_argument, load_with_overrides
 from rtloop.control.factory import REGULATORS
+from rtloop.control.simulate import SimResult
+from rtloop.hal.log import save_npz
 from rtloop.tools.numbers import positive
 from rtloop.tools.progress import Progress
 
@@ -45,6 +53,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"comma-separated, from {sorted(REGULATORS)} (default pd,pid,pid_g,apd)")
     p.add_argument("--arithmetic", choices=("float", "fixed"), default="float",
                    help="float reference or the integer fixed-point controllers")
+    p.add_argument("--logs", action="store_true",
+                   help="also write each run's time series to DIR/logs/SCENARIO_CONTROLLER.npz")
     p.add_argument("--config", help="TOML configuration (default: the paper's arm)")
     add_set_argument(p)
 
@@ -104,6 +114,12 @@ def run(args: argparse.Namespace) -> int:
                 result, err = run_scenario(config, sc, name, args.duration, progress=bar, **kw)
                 bar.done(f"final error {err[-1]:.3g} mm")
                 curves[arithmetic][sc.name][name] = (result.t_s, err)
+                if args.logs and arithmetic == args.arithmetic:
+                    write_run_log(args.out / "logs" / f"{sc.name}_{name}.npz", result, err,
+                                  config, {"scenario": sc.name, "controller": name,
+                                           "arithmetic": arithmetic,
+                                           "true_payload_kg": sc.true_payload_kg,
+                                           "initial_error_mm": sc.initial_error_mm})
                 if arithmetic == args.arithmetic:
                     entry["controllers"][name] = metrics(result, err)
                     if name == "apd":
@@ -117,8 +133,25 @@ def run(args: argparse.Namespace) -> int:
         figures.overlay_figure(args.out / "fixed_vs_float.png", curves["float"], curves["fixed"])
     (args.out / "metrics.json").write_text(json.dumps(report, indent=2) + "\n")
     print(format_table(report))
-    print(f"\nwritten {args.out}/fig1.png .. fig4.png, payload_estimate.png, metrics.json")
+    print(f"\nwritten {args.out}/fig1.png .. fig4.png, payload_estimate.png, metrics.json"
+          + (", logs/*.npz" if args.logs else ""))
     return 0
+
+
+def write_run_log(path: Path, result: SimResult, err: Any, config: Config,
+                  meta: dict[str, Any]) -> None:
+    """One simulated run as a run log (.npz), with the signals of ``rtloop run``'s log."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    q0 = np.asarray(config.controller.setpoint_rad)
+    arrays = {"cycle": np.arange(len(result.t_s)), "t_s": result.t_s, "q_rad": result.q_rad,
+              "qd_rad_s": result.qd_rad_s, "torque_nm": result.torque_nm,
+              "payload_estimate_kg": result.payload_estimate_kg, "error_mm": np.asarray(err),
+              "joint_error_rad": result.q_rad - q0}
+    outcome = "completed" if result.diverged is None else "diverged"
+    save_npz(path, arrays, dict(meta, url="rtloop casestudy", config=config.source,
+                                period_s=config.simulation.period_s,
+                                setpoint_rad=list(config.controller.setpoint_rad),
+                                outcome=outcome, rows=len(result.t_s), complete=True))
 
 
 def _fmt(x: Any) -> str:

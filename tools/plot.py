@@ -1,66 +1,110 @@
-"""Plot a run log written by `rtloop run --log`: error, torque, payload estimate, lateness.
+"""Plot run logs written by `rtloop run --log` (or `rtloop casestudy --logs`): error, torque,
+payload estimate, lateness; several logs are overlaid.
 
-Draws four panels to a PNG (default: the log's name with .png): end-effector error (mm,
-log scale), joint torques (N m), the payload estimate (kg) and the histogram of the loop's
-wake-up lateness (us). Reads both log formats (MCAP and .npz, whatever the name); logs cut
-short (Ctrl-C, kill -9, a run still going) plot what they hold. A file that is no run log
-exits 2 with one line.
+Draws four panels to a PNG: end-effector error (mm, log scale; the tracking error for a
+tracking run), joint torques (N m), the payload estimate (kg) and the histogram of the loop's
+wake-up lateness (us). Given several logs, each is one colour in every panel, labelled by its
+file name (the torque panel then shows the norm of the torque vector). Default output: the
+(first) log's name with .png, or _overlay.png for several. Reads both log formats (MCAP and
+.npz, whatever the name); logs cut short (Ctrl-C, kill -9, a run still going) plot what they
+hold. A file that is no run log exits 2 with one line.
 
 examples:
   rtloop plot out/run.mcap
   rtloop plot out/run.npz --out out/run_plot.png
+  rtloop plot out/pd.npz out/apd.npz out/pid.npz --out out/compare.png   # overlaid
 """
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from rtloop.hal.log import load_log
 
-HELP = "plot a run log (.mcap or .npz): error, torque, payload estimate, lateness histogram"
+HELP = "plot run logs (.mcap or .npz), several overlaid: error, torque, payload, lateness"
+
+Run = tuple[str, dict[str, np.ndarray], dict[str, Any]]
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("log", type=Path, metavar="LOG", help="run log written by rtloop run --log")
-    p.add_argument("--out", type=Path, metavar="PNG", help="output image (default LOG.png)")
+    p.add_argument("logs", nargs="+", type=Path, metavar="LOG",
+                   help="run log(s) written by rtloop run --log or rtloop casestudy --logs")
+    p.add_argument("--out", type=Path, metavar="PNG",
+                   help="output image (default LOG.png, or LOG_overlay.png for several)")
 
 
 def run(args: argparse.Namespace) -> int:
-    out = args.out or args.log.with_suffix(".png")
+    logs: list[Path] = args.logs
+    first = logs[0]
+    out = args.out or (first.with_suffix(".png") if len(logs) == 1
+                       else first.with_name(first.stem + "_overlay.png"))
     if not out.parent.is_dir():
         raise FileNotFoundError(f"--out {str(out)!r}: directory {str(out.parent)!r} does not "
                                 "exist")
-    arrays, meta = load_log(args.log)
+    runs: list[Run] = [(path.stem, *load_log(path)) for path in logs]
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    t = arrays["t_s"] if "t_s" in arrays else np.arange(len(arrays["cycle"]))
-    fig, ax = plt.subplots(2, 2, figsize=(11, 7))
-    title = f"{meta.get('controller', '?')} on {meta.get('url', '?')}: {meta.get('outcome', '?')}"
-    fig.suptitle(title, fontsize=10)
-    if "error_mm" in arrays and len(t):
-        ax[0, 0].semilogy(t, np.maximum(arrays["error_mm"], 1e-6))
-    ax[0, 0].set(xlabel="t (s)", ylabel="end-effector error (mm)", title="error")
-    if "torque_nm" in arrays:
-        for j in range(arrays["torque_nm"].shape[1]):
-            ax[0, 1].plot(t, arrays["torque_nm"][:, j], label=f"u{j + 1}")
-        ax[0, 1].legend(fontsize=8)
-    ax[0, 1].set(xlabel="t (s)", ylabel="torque (N m)", title="command")
-    if "payload_estimate_kg" in arrays:
-        ax[1, 0].plot(t, arrays["payload_estimate_kg"])
-    ax[1, 0].set(xlabel="t (s)", ylabel="payload estimate (kg)", title="adaptation")
-    late_us = arrays["lateness_s"] * 1e6
-    ax[1, 1].hist(late_us, bins=100, log=True)
-    ax[1, 1].set(xlabel="wake-up lateness (us)", ylabel="cycles",
-                 title="lateness (stepped: all zero)" if not np.any(late_us) else "lateness")
-    for a in ax.flat:
-        a.grid(True, alpha=0.3)
-    fig.tight_layout()
+    fig = figure(runs)
     fig.savefig(out, dpi=100)
     plt.close(fig)
-    print(f"written {out} ({len(t)} cycles)")
+    rows = ", ".join(str(len(_time(a))) for _, a, _ in runs)
+    print(f"written {out} ({rows} cycles)")
     return 0
+
+
+def _time(arrays: dict[str, np.ndarray]) -> np.ndarray:
+    t: np.ndarray = arrays["t_s"] if "t_s" in arrays else np.arange(len(arrays["cycle"]))
+    return t
+
+
+def figure(runs: list[Run]) -> Any:
+    """The four panels of the module docstring for one run, or several overlaid."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(2, 2, figsize=(11, 7))
+    several = len(runs) > 1
+    if several:
+        fig.suptitle(" vs ".join(label for label, _, _ in runs), fontsize=10)
+    else:
+        _, _, meta = runs[0]
+        fig.suptitle(f"{meta.get('controller', '?')} on {meta.get('url', '?')}: "
+                     f"{meta.get('outcome', '?')}", fontsize=10)
+    lateness = []
+    for label, arrays, _ in runs:
+        t = _time(arrays)
+        error = "tracking_error_mm" if "tracking_error_mm" in arrays else "error_mm"
+        if error in arrays and len(t):
+            ax[0, 0].semilogy(t, np.maximum(arrays[error], 1e-6), label=label)
+        if "torque_nm" in arrays:
+            u = arrays["torque_nm"]
+            if several:
+                ax[0, 1].plot(t, np.linalg.norm(u, axis=1), label=label)
+            else:
+                for j in range(u.shape[1]):
+                    ax[0, 1].plot(t, u[:, j], label=f"u{j + 1}")
+        if "payload_estimate_kg" in arrays:
+            ax[1, 0].plot(t, arrays["payload_estimate_kg"], label=label)
+        if "lateness_s" in arrays:
+            lateness.append((label, arrays["lateness_s"] * 1e6))
+    ax[0, 0].set(xlabel="t (s)", ylabel="end-effector error (mm)", title="error")
+    ax[0, 1].set(xlabel="t (s)", ylabel="|u| (N m)" if several else "torque (N m)",
+                 title="command")
+    ax[1, 0].set(xlabel="t (s)", ylabel="payload estimate (kg)", title="adaptation")
+    if lateness:
+        ax[1, 1].hist([late for _, late in lateness], bins=100, log=True,
+                      label=[label for label, _ in lateness])
+    stepped = not any(np.any(late) for _, late in lateness)
+    ax[1, 1].set(xlabel="wake-up lateness (us)", ylabel="cycles",
+                 title="lateness (stepped: all zero)" if stepped else "lateness")
+    for a in ax.flat:
+        a.grid(True, alpha=0.3)
+        if a.get_legend_handles_labels()[0] and (several or a is ax[0, 1]):
+            a.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
