@@ -9,6 +9,7 @@ from rtloop.control.robot import Matrix, Vector
 from rtloop.control.tomei3 import Tomei3
 from rtloop.control.types import (NO_LIMIT, JointMeasurement, TorqueCommand, TorqueLimiter,
                            check_gains, check_positive)
+from rtloop.control.types import check_measurement
 
 
 class APDState(NamedTuple):
@@ -73,6 +74,7 @@ class AdaptivePD:
         return ctrl
 
     def initial_state(self, measurement: JointMeasurement) -> APDState:
+        check_measurement(measurement, len(self.setpoint_rad))
         return APDState(self.initial_estimate)
 
     def step(self, state: APDState, m: JointMeasurement,

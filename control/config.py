@@ -321,12 +321,12 @@ TRACKING_TABLE_HELP = ("a [tracking] table with gamma, beta, slotine_li_lambda, 
                        "and slotine_li_beta (as in control/data/tomei3.toml)")
 
 
-def _tracking(t: _Table) -> TrackingConfig:
+def _tracking(t: _Table, n: int = 3) -> TrackingConfig:
     tracking = TrackingConfig(
         gamma=t.number("gamma", 0.0, 1e3, "s", lo_open=True),
         beta=t.number("beta", 0.0, 1e6, "adaptation gain", lo_open=True),
-        slotine_li_lambda=t.vector("slotine_li_lambda", 3, 0.0, 1e4, "1/s", lo_open=True),
-        slotine_li_kd=t.vector("slotine_li_kd", 3, 0.0, 1e6, "N m s/rad", lo_open=True),
+        slotine_li_lambda=t.vector("slotine_li_lambda", n, 0.0, 1e4, "1/s", lo_open=True),
+        slotine_li_kd=t.vector("slotine_li_kd", n, 0.0, 1e6, "N m s/rad", lo_open=True),
         slotine_li_beta=t.number("slotine_li_beta", 0.0, 1e6, "adaptation gain", lo_open=True),
     )
     t.finish()

@@ -7,6 +7,7 @@ from typing import NamedTuple
 from rtloop.control.robot import RobotModel, Vector
 from rtloop.control.types import (NO_LIMIT, JointMeasurement, TorqueCommand, TorqueLimiter,
                            check_gains)
+from rtloop.control.types import check_measurement
 
 
 class NoState(NamedTuple):
@@ -37,6 +38,7 @@ class PDGravity:
         self.limiter = limiter
 
     def initial_state(self, measurement: JointMeasurement) -> NoState:
+        check_measurement(measurement, len(self.setpoint_rad))
         return NoState()
 
     def feedforward(self, q: Vector) -> Vector:

@@ -7,6 +7,7 @@ from typing import NamedTuple
 from rtloop.control.robot import RobotModel, Vector
 from rtloop.control.types import (NO_LIMIT, JointMeasurement, TorqueCommand, TorqueLimiter,
                            check_gains)
+from rtloop.control.types import check_measurement
 
 
 class PIDState(NamedTuple):
@@ -36,6 +37,7 @@ class PID:
         self.gravity_model = gravity_model
 
     def initial_state(self, measurement: JointMeasurement) -> PIDState:
+        check_measurement(measurement, len(self.setpoint_rad))
         return PIDState((0.0,) * len(self.setpoint_rad))
 
     def step(self, state: PIDState, m: JointMeasurement,

@@ -10,6 +10,7 @@ from rtloop.control.tomei3 import Tomei3
 from rtloop.control.trajectory import TrajectoryPoint
 from rtloop.control.types import (NO_LIMIT, JointMeasurement, TorqueCommand, TorqueLimiter,
                            check_gains, check_positive)
+from rtloop.control.types import check_measurement
 
 
 class TrackingState(NamedTuple):
@@ -35,6 +36,7 @@ class _TrackingLaw:
         self.limiter = limiter
 
     def initial_state(self, measurement: JointMeasurement) -> TrackingState:
+        check_measurement(measurement, self.arm.n)
         return TrackingState(self.initial_estimate)
 
     def _errors(self, m: JointMeasurement) -> tuple[TrajectoryPoint, list[float], list[float]]:

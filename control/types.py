@@ -8,17 +8,56 @@ build on the control path) in SI units, the unit in the field name.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import NamedTuple
 
 from rtloop.control.robot import Vector
 
 
 class JointMeasurement(NamedTuple):
-    """Sampled joint state at time ``t_s`` (s): positions (rad) and velocities (rad/s)."""
+    """Sampled joint state at time ``t_s`` (s): positions (rad) and velocities (rad/s).
+
+    Building one is free (it is on the control path); ``JointMeasurement.checked`` builds
+    one from any sequences and validates it, and every controller checks the first one it is
+    given (``initial_state``) with ``check_measurement``.
+    """
 
     t_s: float
     position_rad: Vector
     velocity_rad_s: Vector
+
+    @classmethod
+    def checked(cls, t_s: float, position_rad: Sequence[float],
+                velocity_rad_s: Sequence[float], n_joints: int | None = None
+                ) -> JointMeasurement:
+        """A validated measurement (see ``check_measurement``) of floats from sequences."""
+        m = cls(float(t_s), tuple(float(x) for x in position_rad),
+                tuple(float(x) for x in velocity_rad_s))
+        return check_measurement(m, len(m.position_rad) if n_joints is None else n_joints)
+
+
+class MeasurementError(ValueError):
+    """A measurement handed to a controller has the wrong length or a non-finite value."""
+
+
+def check_measurement(m: JointMeasurement, n_joints: int) -> JointMeasurement:
+    """``m`` if it has ``n_joints`` finite positions and velocities and a finite time.
+
+    Raises MeasurementError naming the field, and the index and value or the lengths.
+    """
+    if not isinstance(m, tuple) or len(m) != 3:
+        raise MeasurementError(f"measurement {m!r}: expected a JointMeasurement(t_s, "
+                               "position_rad, velocity_rad_s)")
+    if not (isinstance(m[0], (int, float)) and math.isfinite(m[0])):
+        raise MeasurementError(f"t_s = {m[0]!r}: expected a finite time in s")
+    for name, values in (("position_rad", m[1]), ("velocity_rad_s", m[2])):
+        if len(values) != n_joints:
+            raise MeasurementError(f"{name} has {len(values)} entries: expected {n_joints}, "
+                                   "one per joint of the model")
+        for i, v in enumerate(values):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise MeasurementError(f"{name}[{i}] = {v!r}: expected a finite number")
+    return m
 
 
 class TorqueCommand(NamedTuple):

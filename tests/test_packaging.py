@@ -45,3 +45,7 @@ def test_rtloop_runs_beside_python_control(fresh_install: FreshInstall, tmp_path
                          cwd=tmp_path, env=env, capture_output=True, text=True, check=False)
     assert run.returncode == 0, run.stderr
     assert "completed" in run.stdout
+    typed = subprocess.run([fresh_install.python, "-c", "import pathlib, rtloop; print(pathlib."
+                            "Path(rtloop.__file__).with_name('py.typed').is_file())"],
+                           cwd=tmp_path, env=env, capture_output=True, text=True, check=False)
+    assert typed.stdout.strip() == "True", typed.stderr  # PEP 561: the hints are for users
