@@ -28,6 +28,7 @@ from rtloop.control.fixed.derive import Derivation, derive, make_constant
 from rtloop.control.fixed.qformat import INT32_MAX, INT32_MIN
 from rtloop.control.fixed.settings import FixedConfig, fixed_config_from_dict
 from rtloop.control.types import JointMeasurement, TorqueCommand
+from rtloop.control.types import check_measurement
 
 FIXED_REGULATORS: dict[str, str] = {
     "pd": "integer PD with nominal gravity, eq. (14)",
@@ -69,6 +70,7 @@ class FixedRegulator:
                 tuple(_clamp32(v * self._per_speed) for v in m.velocity_rad_s))
 
     def initial_state(self, measurement: JointMeasurement) -> Any:
+        check_measurement(measurement, len(self.law.kp))  # the integer laws are 3-joint
         return self.law.initial_state()
 
     def step(self, state: Any, m: JointMeasurement, dt: float) -> tuple[TorqueCommand, Any]:

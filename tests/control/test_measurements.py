@@ -16,7 +16,9 @@ Q0 = (0.0, math.pi / 4, -math.pi / 2)
 def _controllers() -> list[object]:
     config = load_config()
     traj = QuinticTrajectory(Q0, Q0, 1.0)
-    return [make_regulator(name, config, 5.0) for name in ("pd", "pid", "apd", "apd_params")] \
+    return [make_regulator(name, config, 5.0) for name in ("pd", "pid", "pid_g", "pd_setpoint",
+                                                            "apd", "apd_params", "apd_fixed",
+                                                            "pd_fixed")] \
         + [make_tracker("tracking", config, traj).law]
 
 

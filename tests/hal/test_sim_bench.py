@@ -94,11 +94,23 @@ def test_a_payload_change_shows_as_the_gravity_error_over_kp(tmp_path):
     assert q[-1][1] - Q0[1] == pytest.approx(mg * math.sqrt(2) / KP, rel=0.01)  # 3.5 mrad
 
 
-def test_an_initial_velocity_is_the_first_measurement(tmp_path):
+def test_an_initial_velocity_is_the_first_measurement_and_decays_as_pd_predicts(tmp_path):
+    """qd_init = 0.5 rad/s on joint 1 (no gravity there; joints 2, 3 held by exact gravity):
+    joint 1 is the double integrator B11 qdd = u under the sampled PD u_k = -Kp q~_k - Kd qd_k
+    held over each 1 ms (exactly: q~ += h qd + h^2 u / 2 B11, qd += h u / B11). Its continuous
+    limit, v0 (e^(s1 t) - e^(s2 t)) / (s1 - s2), peaks 4 % higher: the sampling shows."""
     arrays = _run(tmp_path, "sim://tomei3?qd_init=0.5,0,0", duration=2.0)
     assert tuple(arrays["qd_rad_s"][0]) == (0.5, 0.0, 0.0)
+    b11 = load_config().robot.plant(5.0).inertia(tuple(Q0))[0][0]
+    h, e, v = 1e-3, 0.0, 0.5
+    expected = []
+    for _ in arrays["t_s"]:
+        expected.append(e)
+        u = -KP * e - 3000.0 * v
+        e, v = e + h * v + h * h * u / (2 * b11), v + h * u / b11
     q1 = arrays["q_rad"][:, 0]
-    assert q1[1] > 0.0 and abs(q1[-1]) < 1e-4  # it coasts forward, then PD brings it back
+    assert np.abs(q1 - np.array(expected)).max() < 2e-3 * max(expected)  # 0.2 % of the peak
+    assert max(expected) == pytest.approx(0.0050, rel=0.01)  # 5 mrad
 
 
 class _Wheel(RobotModel):
