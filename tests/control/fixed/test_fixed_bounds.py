@@ -67,7 +67,8 @@ def test_apd_torque_and_increment_are_within_the_derived_bounds(q, v, m_raw):
 @given(positions, velocities)
 def test_pd_torque_is_within_the_derived_bound(q, v):
     u_fix, _, nxt = PD_FIXED.law.step(PD_FIXED.law.initial_state(), q, v)
-    cmd, _ = PD_FLOAT.step(PD_FLOAT.initial_state(None), _measurement(q, v), D.period_s)
+    m = _measurement(q, v)
+    cmd, _ = PD_FLOAT.step(PD_FLOAT.initial_state(m), m, D.period_s)
     for uf, ux, b in zip(cmd.torque_nm, u_fix, torque_bounds(D, q, v, NOMINAL)):
         assert abs(ux - uf / UNIT) <= b
     assert nxt.saturations == 0
