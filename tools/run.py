@@ -155,7 +155,8 @@ def run(args: argparse.Namespace) -> int:
                                        "config": config.source,
                                        "setpoint_rad": list(config.controller.setpoint_rad),
                                        **({"trajectory": args.trajectory}
-                                          if args.trajectory else {})},
+                                          if args.trajectory else {}),
+                                       **({"set": args.overrides} if args.overrides else {})},
                    device="arm", plant=arm_from_config(config), command="rtloop run",
                    config=config)
     bar = None if args.quiet else Progress(f"run {args.controller}")

@@ -145,3 +145,14 @@ def test_a_tracking_law_needs_the_tracking_table(tmp_path, capsys):
     assert main(["run", "--hal", "sim://tomei3", "--config", str(path), "--controller",
                  "tracking", "--trajectory", SPEC, "--quiet"]) == 2
     assert "has no [tracking] table" in capsys.readouterr().err
+
+
+def test_the_shipped_example_trajectory_is_followed(capsys):
+    path = Path(__file__).resolve().parents[2] / "examples" / "wave_trajectory.csv"
+    traj = load_trajectory(str(path), Q0)
+    assert traj(0.0).position_rad == pytest.approx(Q0, abs=1e-6)
+    assert traj(4.0).position_rad == pytest.approx(Q0, abs=1e-6)
+    config = load_config()
+    r = simulate(config.robot.plant(0.0), make_tracker("slotine_li", config, traj), Q0, 5.0)
+    ref = np.array([traj(t).position_rad for t in r.t_s])
+    assert np.abs(r.q_rad - ref).max() < 0.01  # rad, with the 5 kg payload error

@@ -43,3 +43,20 @@ def test_a_bad_set_is_one_line_and_exit_2(argv, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--set" in err
+
+
+def test_run_logs_the_overrides_and_uses_them(tmp_path, capsys):
+    from rtloop.hal.log import load_log
+
+    log = tmp_path / "run.npz"
+    assert main(["run", "--hal", "sim://tomei3?payload_kg=0&initial_error_mm=24",
+                 "--controller", "apd", "--duration", "1", "--log", str(log), "--quiet",
+                 "--set", "controller.beta=1000"]) == 0
+    _, meta = load_log(log)
+    assert meta["set"] == ["controller.beta=1000"]
+    fast = meta["summary"]["final_payload_estimate_kg"]
+    assert main(["run", "--hal", "sim://tomei3?payload_kg=0&initial_error_mm=24",
+                 "--controller", "apd", "--duration", "1", "--log", str(log), "--quiet"]) == 0
+    _, meta = load_log(log)
+    slow = meta["summary"]["final_payload_estimate_kg"]
+    assert abs(fast) < abs(slow)  # beta x 10 learns the true 0 kg payload faster
