@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from rtloop.control.errors import ConfigError as ConfigError  # re-exported: its old home
+from rtloop.control.errors import closest_hint
 from rtloop.control.tomei3 import ArmParameters, Tomei3
 from rtloop.control.types import TorqueLimiter
 
@@ -179,11 +180,8 @@ class _Table:
         unknown = sorted(set(self.data) - self.used)
         if unknown:
             where = f"[{self.name}]" if self.name else "the top level"
-            hints = [f"{k!r} (did you mean {close[0]!r}?)" if close else repr(k)
-                     for k in unknown
-                     for close in [difflib.get_close_matches(k, sorted(self.used), n=1)]]
-            raise ConfigError(f"{self.source}: unknown key(s) {', '.join(hints)} in {where}; "
-                              f"valid keys: {sorted(self.used)}")
+            raise ConfigError(f"{self.source}: unknown key(s) {unknown} in {where}; valid "
+                              f"keys: {sorted(self.used)}{closest_hint(unknown, self.used)}")
 
 
 def _pair(values: tuple[float, ...]) -> tuple[float, float]:

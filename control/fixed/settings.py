@@ -8,11 +8,10 @@ revolution)``. Unknown keys are rejected with the list of valid ones.
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass, fields
 from typing import Any
 
-from rtloop.control.errors import ConfigError
+from rtloop.control.errors import ConfigError, closest_hint
 
 
 class FixedConfigError(ConfigError):
@@ -79,10 +78,8 @@ def fixed_config_from_dict(d: dict[str, Any] | None, source: str = "<config>") -
         raise FixedConfigError(f"{source}: [fixed] must be a table, got {type(d).__name__}")
     unknown = sorted(set(d) - set(_RANGES))
     if unknown:
-        hints = [f"{k!r} (did you mean {close[0]!r}?)" if close else repr(k) for k in unknown
-                 for close in [difflib.get_close_matches(k, sorted(_RANGES), n=1)]]
-        raise FixedConfigError(f"{source}: unknown key(s) {', '.join(hints)} in [fixed]; "
-                               f"valid keys: {sorted(_RANGES)}")
+        raise FixedConfigError(f"{source}: unknown key(s) {unknown} in [fixed]; valid keys: "
+                               f"{sorted(_RANGES)}{closest_hint(unknown, sorted(_RANGES))}")
     values = {key: _check(key, value, source) for key, value in d.items()}
     cfg = FixedConfig(**values)
     validate_fixed_config(cfg, source)

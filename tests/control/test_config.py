@@ -52,8 +52,7 @@ def test_unknown_and_missing_keys():
     data = _default()
     data["controller"]["kpp"] = 1.0
     with pytest.raises(ConfigError,
-                       match=r"unknown key\(s\) 'kpp' \(did you mean 'kp'\?\) in \[controller\]; "
-                             r"valid keys"):
+                       match=r"unknown key\(s\) \['kpp'\] in \[controller\]; valid keys"):
         parse_config(data)
     data = _default()
     del data["controller"]["kd"]

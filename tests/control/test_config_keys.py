@@ -60,8 +60,8 @@ def test_overrides_are_typed_like_the_toml_value(tmp_path):
 
 
 @pytest.mark.parametrize("item, message", [
-    ("controller.gama=0.01", r"unknown key\(s\) 'gama' \(did you mean 'gamma'\?\) in "
-                             r"\[controller\].*\(with --set controller.gama=0.01\)"),
+    ("controller.gama=0.01", r"unknown key\(s\) \['gama'\] in \[controller\]; valid keys: "
+                             r".*; did you mean 'gamma'\? \(with --set controller.gama=0.01\)"),
     ("controler.gamma=0.01", r"no table \[controler\]; did you mean 'controller'\?"),
     ("controller.gamma=abc", r"\[controller\] gamma = 'abc': expected a number in s"),
     ("controller.gamma=-1", r"\[controller\] gamma = -1.0 is out of range"),
@@ -82,3 +82,11 @@ def test_an_override_reaches_a_nested_table_only_if_it_exists():
     with pytest.raises(ConfigError, match=r"no table \[robot.parameter\]; did you mean "
                                           r"'parameters'\?"):
         apply_override(data, "robot.parameter.b_0kg=[1, 2]")
+
+
+def test_fixed_table_names_the_closest_key_too():
+    data = _default()
+    data["fixed"]["count_per_rev"] = data["fixed"].pop("counts_per_rev")
+    with pytest.raises(ConfigError, match=r"unknown key\(s\) \['count_per_rev'\] in \[fixed\]; "
+                                          r"valid keys: .*; did you mean 'counts_per_rev'\?$"):
+        parse_config(data)

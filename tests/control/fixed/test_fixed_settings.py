@@ -31,8 +31,7 @@ def test_defaults_and_a_full_table():
     ({"torque_unit_nm": "1 mNm"}, r"torque_unit_nm = '1 mNm': expected a number"),
     ({"trig_table_bits": True}, r"trig_table_bits = True: expected an integer"),
     ({"period_s": float("nan")}, r"period_s = nan is out of range"),
-    ({"count_per_rev": 4096}, r"unknown key\(s\) 'count_per_rev' \(did you mean "
-                              r"'counts_per_rev'\?\) in \[fixed\]; valid keys"),
+    ({"count_per_rev": 4096}, r"unknown key\(s\) \['count_per_rev'\] in \[fixed\]; valid keys"),
 ])
 def test_bad_tables_are_rejected_with_key_value_and_range(table, message):
     with pytest.raises(FixedConfigError, match=message):
