@@ -70,7 +70,7 @@ class FixedRegulator:
                 tuple(_clamp32(v * self._per_speed) for v in m.velocity_rad_s))
 
     def initial_state(self, measurement: JointMeasurement) -> Any:
-        check_measurement(measurement, len(self.law.kp))  # the integer laws are 3-joint
+        check_measurement(measurement, 3)  # the integer laws are those of the 3-joint arm
         return self.law.initial_state()
 
     def step(self, state: Any, m: JointMeasurement, dt: float) -> tuple[TorqueCommand, Any]:
