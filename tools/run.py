@@ -34,7 +34,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from rtloop.control.factory import REGULATORS, make_regulator
+from rtloop.control.factory import REGULATORS, make_regulator, regulator_names
 from rtloop.control.tracking_factory import QUINTIC_GRAMMAR, TRACKERS, make_tracker
 from rtloop.hal.adapter import ArmAdapter, TrackingAdapter
 from rtloop.hal.loop import LoopSettings, Outcome, check_period, fixed_period_s
@@ -115,6 +115,9 @@ def run(args: argparse.Namespace) -> int:
     stepped = args.stepped if args.stepped is not None else backend_cls.STEPPED_BY_DEFAULT
     true_payload = getattr(settings, "payload_kg", None)
     adapter: ArmAdapter
+    if args.controller not in TRACKERS and args.controller not in regulator_names():
+        raise ValueError(f"controller {args.controller!r} is unknown: choose a regulator "
+                         f"{regulator_names()} or a tracking law {sorted(TRACKERS)}")
     if args.controller in TRACKERS:
         if args.trajectory is None:
             raise ValueError(f"--controller {args.controller} follows a trajectory: give "

@@ -126,6 +126,7 @@ def test_run_tracking_from_a_csv(tmp_path, capsys):
     (["--controller", "tracking"], "--controller tracking follows a trajectory: give"),
     (["--controller", "apd", "--trajectory", SPEC], "--trajectory is for a tracking law"),
     (["--controller", "tracking", "--trajectory", "quintic:T=2"], "T and to are required"),
+    (["--controller", "slotine"], "or a tracking law ['slotine_li', 'tracking']"),
 ])
 def test_run_refuses_a_missing_or_misplaced_trajectory(argv, message, capsys):
     assert main(["run", "--hal", "sim://tomei3", *argv]) == 2
