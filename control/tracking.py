@@ -9,6 +9,7 @@ from rtloop.control.robot import Matrix, Vector
 from rtloop.control.trajectory import TrajectoryPoint
 from rtloop.control.types import (NO_LIMIT, JointMeasurement, TorqueCommand, TorqueLimiter,
                            check_gains, check_positive)
+from rtloop.control.types import check_measurement
 
 
 class RegressorModel(Protocol):
@@ -42,6 +43,7 @@ class _TrackingLaw:
         self.limiter = limiter
 
     def initial_state(self, measurement: JointMeasurement) -> TrackingState:
+        check_measurement(measurement, self.arm.n)
         return TrackingState(self.initial_estimate)
 
     def _errors(self, m: JointMeasurement) -> tuple[TrajectoryPoint, list[float], list[float]]:

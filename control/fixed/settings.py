@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Any
 
-from rtloop.control.errors import ConfigError
+from rtloop.control.errors import ConfigError, closest_hint
 
 
 class FixedConfigError(ConfigError):
@@ -79,7 +79,7 @@ def fixed_config_from_dict(d: dict[str, Any] | None, source: str = "<config>") -
     unknown = sorted(set(d) - set(_RANGES))
     if unknown:
         raise FixedConfigError(f"{source}: unknown key(s) {unknown} in [fixed]; valid keys: "
-                               f"{sorted(_RANGES)}")
+                               f"{sorted(_RANGES)}{closest_hint(unknown, sorted(_RANGES))}")
     values = {key: _check(key, value, source) for key, value in d.items()}
     cfg = FixedConfig(**values)
     validate_fixed_config(cfg, source)

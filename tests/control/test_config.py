@@ -59,8 +59,8 @@ def test_unknown_and_missing_keys():
     with pytest.raises(ConfigError, match=r"\[controller\] kd is missing"):
         parse_config(data)
     data = _default()
-    del data["tracking"]
-    with pytest.raises(ConfigError, match=r"missing table \[tracking\]"):
+    del data["simulation"]
+    with pytest.raises(ConfigError, match=r"missing table \[simulation\]"):
         parse_config(data)
     data = _default()
     data["robot"]["model"] = "puma560"
