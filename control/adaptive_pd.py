@@ -51,15 +51,8 @@ class AdaptivePD:
                     gamma: float, beta: float, setpoint_rad: Vector,
                     limiter: TorqueLimiter = NO_LIMIT) -> AdaptivePD:
         """Section VI: p = m_p, E = e_B, known part e_A; m^(0) = the nominal payload."""
-        def e_b(q: Vector) -> Matrix:
-            b1, b2, b3 = arm.gravity_payload_regressor(q)
-            return ((b1,), (b2,), (b3,))
-
-        ctrl = cls(e_b,
-                   (nominal_payload_kg,), kp, kd, gamma, beta, setpoint_rad,
-                   known_gravity=arm.gravity_known_part, limiter=limiter)
-        ctrl.payload_estimate_kg = lambda s: s.parameter_estimate[0]
-        return ctrl
+        return PayloadAdaptivePD(arm, nominal_payload_kg, kp, kd, gamma, beta, setpoint_rad,
+                                 limiter)
 
     @classmethod
     def for_gravity_parameters(cls, arm: Tomei3, nominal_payload_kg: float, kp: Vector,
@@ -96,3 +89,46 @@ class AdaptivePD:
         p_next = tuple([pj - k * sum([row[j] * si for row, si in zip(big_e, s)])
                         for j, pj in enumerate(p_hat)])
         return self.limiter(u), APDState(p_next)
+
+
+class PayloadAdaptivePD(AdaptivePD):
+    """Eqs. (19)-(20) in the form of Section VI: p = m_p, E = e_B, known part e_A.
+
+        u    = -Kp q~ - Kd qd + e_A(q) + e_B(q) m^                                 (19)
+        m^'  = -beta e_B(q)^T [gamma qd + 2 q~ / (1 + 2 q~^T q~)]                   (20)
+
+    The same law and the same sums as ``AdaptivePD`` with a one-entry p^; the three joints
+    are carried as floats (this runs at every sample of every simulation: the general form
+    spends most of its time building lists for a 3 x 1 regressor).
+    """
+
+    def __init__(self, arm: Tomei3, nominal_payload_kg: float, kp: Vector, kd: Vector,
+                 gamma: float, beta: float, setpoint_rad: Vector,
+                 limiter: TorqueLimiter = NO_LIMIT) -> None:
+        def e_b(q: Vector) -> Matrix:
+            b1, b2, b3 = arm.gravity_payload_regressor(q)
+            return ((b1,), (b2,), (b3,))
+
+        super().__init__(e_b, (nominal_payload_kg,), kp, kd, gamma, beta, setpoint_rad,
+                         known_gravity=arm.gravity_known_part, limiter=limiter)
+        if len(self.setpoint_rad) != 3:
+            raise ValueError(f"setpoint_rad has {len(self.setpoint_rad)} entries: the arm of "
+                             "Section VI has 3 joints")
+        self.gravity_split = arm.gravity_split
+        self.payload_estimate_kg = lambda s: s.parameter_estimate[0]
+
+    def step(self, state: APDState, m: JointMeasurement,
+             dt: float) -> tuple[TorqueCommand, APDState]:
+        q1, q2, q3 = m.position_rad
+        v1, v2, v3 = m.velocity_rad_s
+        r1, r2, r3 = self.setpoint_rad
+        e1, e2, e3 = q1 - r1, q2 - r2, q3 - r3
+        (a1, a2, a3), (b1, b2, b3) = self.gravity_split(m.position_rad)  # e_A(q), e_B(q)
+        (kp1, kp2, kp3), (kd1, kd2, kd3) = self.kp, self.kd
+        m_hat = state.parameter_estimate[0]
+        u = (b1 * m_hat - kp1 * e1 - kd1 * v1 + a1, b2 * m_hat - kp2 * e2 - kd2 * v2 + a2,
+             b3 * m_hat - kp3 * e3 - kd3 * v3 + a3)
+        scale = 2.0 / (1.0 + 2.0 * (e1 * e1 + e2 * e2 + e3 * e3))
+        g = self.gamma
+        rate = b1 * (g * v1 + scale * e1) + b2 * (g * v2 + scale * e2) + b3 * (g * v3 + scale * e3)
+        return self.limiter(u), APDState((m_hat - self.beta * dt * rate,))

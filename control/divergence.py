@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 MAX_POSITION_RAD = 1e3
 MAX_VELOCITY_RAD_S = 1e3
+_PLAIN_RANGE = min(MAX_POSITION_RAD, MAX_VELOCITY_RAD_S)
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,10 @@ class DivergedError(ArithmeticError):
 def check_arm_state(t_s: float, q_rad: Sequence[float], qd_rad_s: Sequence[float],
                     torque_nm: Sequence[float] = ()) -> Divergence | None:
     """The first of q, qd, torque that left its range at ``t_s``, or None if all are in range."""
+    # One test for the common case (this runs at every sample): hypot bounds every |entry|, a
+    # nan or an inf fails it, and a state that does not pass only goes to the exact test below.
+    if math.hypot(*q_rad, *qd_rad_s) <= _PLAIN_RANGE and math.isfinite(sum(torque_nm)):
+        return None
     for name, values, limit in (("q_rad", q_rad, MAX_POSITION_RAD),
                                 ("qd_rad_s", qd_rad_s, MAX_VELOCITY_RAD_S),
                                 ("torque_nm", torque_nm, math.inf)):

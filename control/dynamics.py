@@ -8,7 +8,9 @@ controller never runs inside the right-hand side.
 
 from __future__ import annotations
 
-from rtloop.control.robot import RobotModel, Vector
+from collections.abc import Callable
+
+from rtloop.control.robot import Acceleration3, RobotModel, Vector
 
 
 def rk4_step(model: RobotModel, q: Vector, qd: Vector, u: Vector,
@@ -37,17 +39,29 @@ def _rk4_step3(model: RobotModel, q: Vector, qd: Vector, u: Vector,
                h: float) -> tuple[Vector, Vector]:
     # The same formulas as rk4_step, unrolled for three joints: the generic version spends
     # more time building tuples than evaluating the dynamics (see bench/bench_arm.py).
-    acc = model.acceleration
+    acc3 = model.three_joint_acceleration()
+    if acc3 is None:
+        def acc3(q1: float, q2: float, q3: float, v1: float, v2: float, v3: float,
+                 u1: float, u2: float, u3: float) -> tuple[float, float, float]:
+            a = model.acceleration((q1, q2, q3), (v1, v2, v3), (u1, u2, u3))
+            return a[0], a[1], a[2]
+    return rk4_step3(acc3, q, qd, u, h)
+
+
+def rk4_step3(acc: Acceleration3, q: Vector, qd: Vector, u: Vector,
+              h: float) -> tuple[Vector, Vector]:
+    """``rk4_step`` for three joints, the vectors carried as local floats (the same sums)."""
     x1, x2, x3 = q
     v1, v2, v3 = qd
+    u1, u2, u3 = u
     k = 0.5 * h
-    a1, a2, a3 = acc(q, qd, u)
+    a1, a2, a3 = acc(x1, x2, x3, v1, v2, v3, u1, u2, u3)
     w1, w2, w3 = v1 + k * a1, v2 + k * a2, v3 + k * a3
-    b1, b2, b3 = acc((x1 + k * v1, x2 + k * v2, x3 + k * v3), (w1, w2, w3), u)
+    b1, b2, b3 = acc(x1 + k * v1, x2 + k * v2, x3 + k * v3, w1, w2, w3, u1, u2, u3)
     y1, y2, y3 = v1 + k * b1, v2 + k * b2, v3 + k * b3
-    c1, c2, c3 = acc((x1 + k * w1, x2 + k * w2, x3 + k * w3), (y1, y2, y3), u)
+    c1, c2, c3 = acc(x1 + k * w1, x2 + k * w2, x3 + k * w3, y1, y2, y3, u1, u2, u3)
     z1, z2, z3 = v1 + h * c1, v2 + h * c2, v3 + h * c3
-    d1, d2, d3 = acc((x1 + h * y1, x2 + h * y2, x3 + h * y3), (z1, z2, z3), u)
+    d1, d2, d3 = acc(x1 + h * y1, x2 + h * y2, x3 + h * y3, z1, z2, z3, u1, u2, u3)
     s = h / 6.0
     return (
         (x1 + s * (v1 + 2.0 * (w1 + y1) + z1), x2 + s * (v2 + 2.0 * (w2 + y2) + z2),
@@ -55,6 +69,22 @@ def _rk4_step3(model: RobotModel, q: Vector, qd: Vector, u: Vector,
         (v1 + s * (a1 + 2.0 * (b1 + c1) + d1), v2 + s * (a2 + 2.0 * (b2 + c2) + d2),
          v3 + s * (a3 + 2.0 * (b3 + c3) + d3)),
     )
+
+
+Integrator = Callable[[Vector, Vector, Vector], tuple[Vector, Vector]]
+
+
+def integrator(model: RobotModel, period_s: float, substeps: int = 1) -> Integrator:
+    """``hold_and_integrate`` bound to a model, a period and a step count: ``(q, qd, u) ->
+    (q, qd)`` one period later. A fixed-step loop resolves the model's fastest form once,
+    not at every period."""
+    if substeps < 1:
+        raise ValueError(f"substeps = {substeps!r}: must be an integer >= 1")
+    h = period_s / substeps
+    acc3 = model.three_joint_acceleration() if model.n == 3 else None
+    if acc3 is not None and substeps == 1:
+        return lambda q, qd, u: rk4_step3(acc3, q, qd, u, h)
+    return lambda q, qd, u: hold_and_integrate(model, q, qd, u, period_s, substeps)
 
 
 def hold_and_integrate(model: RobotModel, q: Vector, qd: Vector, u: Vector, period_s: float,

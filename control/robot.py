@@ -17,9 +17,13 @@ Vectors are plain tuples of floats and matrices tuples of rows: the models are
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 
 Vector = tuple[float, ...]
 Matrix = tuple[tuple[float, ...], ...]
+#: qdd of a 3-joint arm from (q1, q2, q3, qd1, qd2, qd3, u1, u2, u3), each a float
+Acceleration3 = Callable[[float, float, float, float, float, float, float, float, float],
+                         tuple[float, float, float]]
 
 
 class RobotModel(ABC):
@@ -77,6 +81,15 @@ class RobotModel(ABC):
         e = self.gravity(q)
         rhs = [u[i] - c_qd[i] - e[i] - self.friction[i] * qd[i] for i in range(self.n)]
         return solve(self.inertia(q), rhs)
+
+    def three_joint_acceleration(self) -> Acceleration3 | None:
+        """The forward dynamics with the vectors as nine floats, for a model that has it.
+
+        The RK4 step of a 3-joint plant calls it four times per period with locals, rather
+        than building tuples for ``acceleration`` (``control.dynamics``). None: use
+        ``acceleration``.
+        """
+        return None
 
 
 def _dot(a: Vector, b: Vector) -> float:

@@ -11,6 +11,7 @@ result keeps every row up to it and says when and which signal in ``diverged``.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -19,8 +20,7 @@ from typing import Any
 import numpy as np
 
 from rtloop.control.divergence import Divergence, check_arm_state
-from rtloop.control.dynamics import hold_and_integrate
-from rtloop.control.factory import payload_estimate_kg
+from rtloop.control.dynamics import integrator
 from rtloop.control.robot import RobotModel, Vector
 from rtloop.control.types import JointMeasurement
 
@@ -45,24 +45,29 @@ def simulate(plant: RobotModel, controller: Any, q_init: Vector, duration_s: flo
     q = tuple(float(x) for x in q_init)
     qd = tuple(qd_init) if qd_init is not None else (0.0,) * len(q)
     state = controller.initial_state(JointMeasurement(0.0, q, qd))
-    t_log, q_log, qd_log, u_log, p_log = [], [], [], [], []
+    q_log: list[Vector] = []
+    qd_log: list[Vector] = []
+    u_log: list[Vector] = []
+    p_log: list[float] = []  # empty if the controller has no estimate
     report_every = max(1, steps // 100)
     diverged = None
+    advance = integrator(plant, period_s, substeps)  # the plant's fastest form, found once
+    estimate = getattr(controller, "payload_estimate_kg", None)
+    step = controller.step
     for k in range(steps):
         t = k * period_s
-        m = JointMeasurement(t, q, qd)
-        p = payload_estimate_kg(controller, state)
-        cmd, state = controller.step(state, m, period_s)
-        diverged = check_arm_state(t, q, qd, cmd.torque_nm)
+        if estimate is not None:
+            p_log.append(estimate(state))
+        cmd, state = step(state, JointMeasurement(t, q, qd), period_s)
+        u = cmd.torque_nm
+        diverged = check_arm_state(t, q, qd, u)
         if diverged is not None:
             break
-        t_log.append(t)
         q_log.append(q)
         qd_log.append(qd)
-        u_log.append(cmd.torque_nm)
-        p_log.append(p)
+        u_log.append(u)
         try:
-            q, qd = hold_and_integrate(plant, q, qd, cmd.torque_nm, period_s, substeps)
+            q, qd = advance(q, qd, u)
         except (ValueError, OverflowError) as exc:  # cos(inf): "math domain error"
             diverged = Divergence(t + period_s, f"integration ({exc})", math.nan, math.inf)
             break
@@ -70,9 +75,15 @@ def simulate(plant: RobotModel, controller: Any, q_init: Vector, duration_s: flo
             progress(k / steps)
     if progress is not None:
         progress(1.0)
-    n = len(q)
-    return SimResult(
-        np.array(t_log), np.array(q_log).reshape(-1, n), np.array(qd_log).reshape(-1, n),
-        np.array(u_log).reshape(-1, n),
-        np.array([np.nan if p is None else p for p in p_log], dtype=float), diverged,
-    )
+    n, rows = len(q), len(q_log)
+    estimates = (np.array([math.nan if p is None else p for p in p_log[:rows]], dtype=float)
+                 if estimate is not None
+                 else np.full(rows, math.nan))
+    return SimResult(np.arange(rows) * period_s, _rows(q_log, n), _rows(qd_log, n),
+                     _rows(u_log, n), estimates, diverged)
+
+
+def _rows(vectors: list[Vector], n: int) -> np.ndarray:
+    """The logged vectors as an (N, n) array (fromiter: twice as fast as np.array on tuples)."""
+    flat = np.fromiter(itertools.chain.from_iterable(vectors), float, len(vectors) * n)
+    return flat.reshape(-1, n)

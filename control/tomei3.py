@@ -15,13 +15,12 @@ e(q) = e_A(q) + e_B(q) m_p. The potential is U = b1 sin q2 + b2 sin(q2 + q3).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
-from rtloop.control.robot import Matrix, RobotModel, Vector
+from rtloop.control.robot import Acceleration3, Matrix, RobotModel, Vector
 
 # Table I, payload 0 kg and 5 kg (a1..a8).
 TABLE_I_A_0KG: Vector = (23.380, 9.2063, 2.4515, 5.4000, 82.399, 2.6274, 2.7000, 25.779)
@@ -89,7 +88,7 @@ class Tomei3(RobotModel):
         self.payload_kg = payload_kg
         self.theta: Vector = self.params.at_payload(payload_kg)
         self.friction = self.params.friction_nm_s_per_rad
-        self._acceleration = _make_acceleration(self.theta, self.friction)
+        self.acceleration3: Acceleration3 = _make_acceleration3(self.theta, self.friction)
 
     # --- model interface -------------------------------------------------------------
     def inertia(self, q: Vector) -> Matrix:
@@ -124,10 +123,20 @@ class Tomei3(RobotModel):
         """e_B(q): the gravity torque per kilogram of payload, N m/kg."""
         return _payload_affine_gravity(self.params.b_slope_per_kg, q)
 
+    def gravity_split(self, q: Vector) -> tuple[Vector, Vector]:
+        """(e_A(q), e_B(q)) together: the adaptive PD needs both at every sample, and they
+        share their two cosines."""
+        c2, c23 = math.cos(q[1]), math.cos(q[1] + q[2])
+        (a1, a2), (b1, b2) = self.params.b_0kg, self.params.b_slope_per_kg
+        return (0.0, a1 * c2 + a2 * c23, a2 * c23), (0.0, b1 * c2 + b2 * c23, b2 * c23)
+
     # --- fast forward dynamics for the plant (closed form of eq. 1) --------------------
     def acceleration(self, q: Vector, qd: Vector, u: Vector) -> Vector:
         """qdd from (1), with C qd expanded from the Christoffel symbols of (36)."""
-        return self._acceleration(q, qd, u)
+        return self.acceleration3(q[0], q[1], q[2], qd[0], qd[1], qd[2], u[0], u[1], u[2])
+
+    def three_joint_acceleration(self) -> Acceleration3:
+        return self.acceleration3
 
     # --- parameter regressor for the tracking laws ------------------------------------
     def regressor(self, q: Vector, qd: Vector, qd_r: Vector, qdd_r: Vector) -> Matrix:
@@ -157,8 +166,7 @@ class Tomei3(RobotModel):
         return tuple(tuple(cols[c][r] for c in range(10)) for r in range(3))
 
 
-def _make_acceleration(theta: Vector,
-                       friction: Vector) -> Callable[[Vector, Vector, Vector], Vector]:
+def _make_acceleration3(theta: Vector, friction: Vector) -> Acceleration3:
     """The closed-form forward dynamics of (1)+(36) with the parameters bound as constants.
 
     C qd is expanded from the Christoffel symbols: with D2 = dB11/dq2, D3 = dB11/dq3,
@@ -166,15 +174,16 @@ def _make_acceleration(theta: Vector,
     h1 = qd1 (D2 qd2 + D3 qd3), h2 = qd3 (E3 qd2 + G3 qd3) - D2 qd1^2 / 2,
     h3 = -(D3 qd1^2 + E3 qd2^2) / 2; then B qdd = u - h - e - F qd is solved with
     B11 alone and the 2 x 2 block of joints 2-3 by Cramer's rule. The parameters are
-    bound as closure constants: this runs four times per RK4 step.
+    bound as closure constants and the vectors passed as nine floats: this runs four times
+    per RK4 step, and building and indexing tuples cost as much as the formulas
+    (bench/bench_speed.py).
     """
     a1, a2, a3, a4, a5, a6, a7, a8, b1, b2 = theta
     f1, f2, f3 = friction
     cos, sin = math.cos, math.sin
 
-    def acceleration(q: Vector, qd: Vector, u: Vector) -> Vector:
-        q2, q3 = q[1], q[2]
-        qd1, qd2, qd3 = qd
+    def acceleration(q1: float, q2: float, q3: float, qd1: float, qd2: float, qd3: float,
+                     u1: float, u2: float, u3: float) -> tuple[float, float, float]:
         c2, s2, c3, s3 = cos(q2), sin(q2), cos(q3), sin(q3)
         c23, s23 = c2 * c3 - s2 * s3, s2 * c3 + c2 * s3
         d3_11 = -2.0 * a3 * c23 * s23 - a4 * c2 * s23
@@ -182,10 +191,10 @@ def _make_acceleration(theta: Vector,
         d3_22 = -a4 * s3
         d3_23 = -a7 * s3
         b2c23 = b2 * c23
-        r1 = u[0] - qd1 * (d2_11 * qd2 + d3_11 * qd3) - f1 * qd1
-        r2 = (u[1] - qd3 * (d3_22 * qd2 + d3_23 * qd3) + 0.5 * d2_11 * qd1 * qd1
+        r1 = u1 - qd1 * (d2_11 * qd2 + d3_11 * qd3) - f1 * qd1
+        r2 = (u2 - qd3 * (d3_22 * qd2 + d3_23 * qd3) + 0.5 * d2_11 * qd1 * qd1
               - b1 * c2 - b2c23 - f2 * qd2)
-        r3 = u[2] + 0.5 * (d3_11 * qd1 * qd1 + d3_22 * qd2 * qd2) - b2c23 - f3 * qd3
+        r3 = u3 + 0.5 * (d3_11 * qd1 * qd1 + d3_22 * qd2 * qd2) - b2c23 - f3 * qd3
         m22 = a5 + a4 * c3
         m23 = a6 + a7 * c3
         det = m22 * a8 - m23 * m23

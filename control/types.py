@@ -44,9 +44,12 @@ class TorqueLimiter:
         self.limits_nm = tuple(float(x) for x in limits_nm)
         self._unlimited = all(math.isinf(x) for x in self.limits_nm)
         self._no_flags = (0,) * len(self.limits_nm)
+        self._smallest = min(self.limits_nm) if self.limits_nm else math.inf
 
     def __call__(self, u: Vector | list[float]) -> TorqueCommand:
-        if self._unlimited:
+        # The common case first: no joint near any limit (a NaN passes through either way).
+        lim = self._smallest
+        if self._unlimited or (-lim <= min(u) and max(u) <= lim):
             return TorqueCommand(tuple(u), self._no_flags)
         out = []
         flags = []
