@@ -34,10 +34,11 @@ import numpy.typing as npt
 
 from rtloop.control.casestudy import SETTLING_THRESHOLDS_MM
 from rtloop.control.config import Config
-from rtloop.control.batch_kernel import CODES, run_batch
 from rtloop.control.tomei3 import ArmParameters
 
-BATCH_REGULATORS = tuple(CODES)
+#: the regulators with a batch form (``batch_kernel.CODES``; numba is imported at the first
+#: run, not by every command that lists them)
+BATCH_REGULATORS = ("pd", "pd_exact", "pd_setpoint", "pid", "pid_g", "apd")
 
 Array = np.ndarray
 
@@ -204,6 +205,8 @@ def simulate_batch(regulator: str, scenarios: BatchScenarios, duration_s: float,
                          f"{list(BATCH_REGULATORS)}")
     if not (math.isfinite(duration_s) and duration_s > 0.0):
         raise ValueError(f"duration_s = {duration_s!r}: must be a finite time > 0 s")
+    from rtloop.control.batch_kernel import CODES, run_batch
+
     sc = scenarios
     steps = int(round(duration_s / period_s)) + 1
     m = sc.size

@@ -110,6 +110,7 @@ def run_batch(code: int, steps: int, h: float, q_init: np.ndarray, qd_init: np.n
         pk, err, v_prev, rises = 0.0, math.nan, math.nan, 0
         diverged = math.nan
         n_rows = 0
+        last_est = m_hat
         for k in range(steps):
             t = k * h
             e1, e2, e3 = x1 - r1, x2 - r2, x3 - r3
@@ -150,6 +151,7 @@ def run_batch(code: int, steps: int, h: float, q_init: np.ndarray, qd_init: np.n
                 diverged = t
                 break
             n_rows = k + 1
+            last_est = m_hat  # row k's estimate, before its update (control.simulate)
             y1, y2, y3 = _hand(x1, c2, s2, c23, math.sin(x2 + x3), l2, l3)
             err = 1000.0 * math.sqrt((y1 - p1) ** 2 + (y2 - p2) ** 2 + (y3 - p3) ** 2)
             for i in range(nthr):
@@ -213,5 +215,5 @@ def run_batch(code: int, steps: int, h: float, q_init: np.ndarray, qd_init: np.n
                               else math.nan)
         final_err[j] = err if ok else math.nan
         peak[j] = pk
-        final_est[j] = m_hat if ok and code == 5 else math.nan
+        final_est[j] = last_est if ok and code == 5 else math.nan
         rise_frac[j] = rises / max(1, n_rows - 1) if lyapunov and code == 5 else math.nan

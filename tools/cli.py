@@ -30,6 +30,7 @@ SUBCOMMANDS: dict[str, str] = {
     "plot": "rtloop.tools.plot",
     "run": "rtloop.tools.run",
     "status": "rtloop.tools.status",
+    "sweep": "rtloop.tools.sweep",
 }
 
 EXIT_OK = 0

@@ -45,6 +45,8 @@ def test_every_sample_of_the_case_study_matches_the_scalar_path(name, duration_s
         est = ref["payload_estimate_kg"]
         if est is None:
             assert np.isnan(batch.final_estimate_kg[j])
+        else:
+            assert batch.final_estimate_kg[j] == pytest.approx(est, abs=1e-12)
 
 
 def test_the_apd_final_estimates_are_the_case_study_ones():
@@ -108,6 +110,12 @@ def test_vectorised_offsets_match_the_scalar_bisection():
     assert 2.3 < far[0] < 2.4  # beyond the bulge of 753 mm at 1.05 rad
     with pytest.raises(ValueError, match="1200 mm is not reachable"):
         initial_offsets_rad(np.array(Q0)[:, None], np.ones((3, 1)), np.array([1200.0]))
+
+
+def test_the_batch_regulator_list_is_the_kernels():
+    from rtloop.control.batch_kernel import CODES
+
+    assert BATCH_REGULATORS == tuple(CODES)
 
 
 def test_bad_batches_are_refused_with_the_field_and_the_shape():
