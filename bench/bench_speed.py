@@ -1,0 +1,187 @@
+"""Issue 16's figures, as ratios measured in one run: scalar, batch, sweep, Dask.
+
+``python -m bench.run speed``. All on the fig4 scenario (412 mm, true payload 0 kg, nominal
+5 kg), the adaptive PD with the paper's gains, 1 ms, RK4 ZOH:
+
+- ``scalar``: ``run_scenario`` (what ``rtloop casestudy`` runs) and ``rtloop run --stepped``'s
+  session on ``sim://`` against the inline plain-Python loop of ``bench/inline_reference.py``,
+  each the best of interleaved repeats (goals 0.7x and 0.5x);
+- ``batch``: ``control.batch`` at M = 100, 1000, 10000, simulated s per wall s and per CPU s
+  of this process (goal >= 2000 at M >= 1000), and as a multiple of the scalar path; beside
+  it ``numpy_rk4_ns``, what one RK4 plant step costs per scenario as NumPy column
+  operations (why the batch loop is compiled: control/batch_kernel.py);
+- ``sweep``: a 200-scenario apd sweep on 1 and 2 local processes, and on a local Dask cluster
+  of 2 worker processes (started before the clock, as a cluster would be).
+
+The machine is shared: every figure is a best of repeats, and the ratios are what to compare.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from bench.inline_reference import apd_fig4
+from rtloop.control.batch import BatchScenarios, simulate_batch
+from rtloop.control.casestudy import SCENARIOS, initial_offset_rad, run_scenario
+from rtloop.control.config import load_config
+from rtloop.control.factory import make_regulator
+from rtloop.control.sweep import SweepSpec, parse_axis
+from rtloop.hal.adapter import ArmAdapter
+from rtloop.hal.loop import LoopSettings
+from rtloop.hal.session import RunSpec, run_session
+from rtloop.hal.sim import arm_from_config
+from rtloop.tools.sweep import execute
+
+DURATION_S = 5.0
+URL = "sim://tomei3?payload_kg=0&initial_error_mm=412"
+SWEEP = SweepSpec("apd", (parse_axis("gamma=0.001:10:20:log"),
+                          parse_axis("initial_error_mm=1:700:10:log")),
+                  fixed={"payload_kg": 0.0, "duration_s": 10.0})
+
+
+def _best(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, float]:
+    """Best wall time of each, the repeats interleaved so that load hits all alike."""
+    best = {k: float("inf") for k in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            best[name] = min(best[name], time.perf_counter() - t0)
+    return best
+
+
+def _stepped_run() -> None:
+    config = load_config()
+    ctrl = make_regulator("apd", config, true_payload_kg=0.0)
+    adapter = ArmAdapter(config.controller.setpoint_rad, config.robot.params.link_lengths_m)
+    spec = RunSpec(URL, LoopSettings(config.simulation.period_s, DURATION_S), stepped=True,
+                   device="arm", plant=arm_from_config(config), config=config)
+    run_session(spec, ctrl, adapter)
+
+
+def scalar() -> dict[str, Any]:
+    config = load_config()
+    fig4 = next(s for s in SCENARIOS if s.name == "fig4")
+    q0 = config.controller.setpoint_rad
+    d = initial_offset_rad(q0, fig4.initial_error_mm)
+    q_init = (q0[0] - d, q0[1] - d, q0[2] - d)
+    rows = apd_fig4(q_init, q0, 1.0)
+    result, _ = run_scenario(config, fig4, "apd", 1.0)
+    same = float(np.abs(np.array(rows)[:, 1:4] - result.q_rad).max())
+    t = _best({"inline": lambda: apd_fig4(q_init, q0, DURATION_S),
+               "run_scenario": lambda: run_scenario(config, fig4, "apd", DURATION_S),
+               "stepped_sim": _stepped_run}, 7)
+    return {
+        "inline_sim_s_per_wall_s": DURATION_S / t["inline"],
+        "run_scenario_sim_s_per_wall_s": DURATION_S / t["run_scenario"],
+        "stepped_sim_s_per_wall_s": DURATION_S / t["stepped_sim"],
+        "inline_us_per_step": t["inline"] / (DURATION_S * 1e3) * 1e6,
+        "run_scenario_ratio": t["inline"] / t["run_scenario"],
+        "stepped_ratio": t["inline"] / t["stepped_sim"],
+        "goal_run_scenario_ratio_ge_0.7": t["inline"] / t["run_scenario"] >= 0.7,
+        "goal_stepped_ratio_ge_0.5": t["inline"] / t["stepped_sim"] >= 0.5,
+        "max_abs_q_diff_inline_vs_run_scenario_rad": same,
+    }
+
+
+def _fig4_batch(m: int) -> BatchScenarios:
+    config = load_config()
+    q0 = config.controller.setpoint_rad
+    d = initial_offset_rad(q0, 412.0)
+    return BatchScenarios.from_config(config, [[x - d for x in q0]] * m, np.zeros(m))
+
+
+def _numpy_rk4_ns(m: int) -> float:
+    """One RK4 step of eq. (36) as NumPy operations on (3, M) columns, ns per scenario."""
+    from rtloop.control.tomei3 import ArmParameters
+
+    a1, a2, a3, a4, a5, a6, a7, a8, b1, b2 = (np.full(m, x) for x in ArmParameters().at_payload(0))
+
+    def acc(q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
+        c2, s2, c3, s3 = np.cos(q[1]), np.sin(q[1]), np.cos(q[2]), np.sin(q[2])
+        c23, s23 = c2 * c3 - s2 * s3, s2 * c3 + c2 * s3
+        d3 = -2.0 * a3 * c23 * s23 - a4 * c2 * s23
+        d2 = -2.0 * a2 * c2 * s2 + d3 - a4 * s2 * c23
+        e3, g3 = -a4 * s3, -a7 * s3
+        r1 = u[0] - v[0] * (d2 * v[1] + d3 * v[2])
+        r2 = u[1] - v[2] * (e3 * v[1] + g3 * v[2]) + 0.5 * d2 * v[0] ** 2 - b1 * c2 - b2 * c23
+        r3 = u[2] + 0.5 * (d3 * v[0] ** 2 + e3 * v[1] ** 2) - b2 * c23
+        m22, m23 = a5 + a4 * c3, a6 + a7 * c3
+        det = m22 * a8 - m23 * m23
+        return np.stack((r1 / (a1 + a2 * c2 * c2 + a3 * c23 * c23 + a4 * c2 * c23),
+                         (a8 * r2 - m23 * r3) / det, (m22 * r3 - m23 * r2) / det))
+
+    def rk4(q: np.ndarray, v: np.ndarray, u: np.ndarray, h: float) -> tuple[np.ndarray, ...]:
+        k = 0.5 * h
+        a = acc(q, v, u)
+        w = v + k * a
+        b = acc(q + k * v, w, u)
+        y = v + k * b
+        c = acc(q + k * w, y, u)
+        z = v + h * c
+        d = acc(q + h * y, z, u)
+        return q + h / 6 * (v + 2 * (w + y) + z), v + h / 6 * (a + 2 * (b + c) + d)
+
+    q = np.tile([[0.01], [0.8], [-1.55]], (1, m))
+    v = np.tile([[0.02], [-0.1], [0.05]], (1, m))
+    u = np.tile([[1.0], [250.0], [60.0]], (1, m))
+    n = max(5, 20_000 // m)
+    t = _best({"rk4": lambda: [rk4(q, v, u, 1e-3) for _ in range(n)]}, 5)["rk4"]
+    return t / (n * m) * 1e9
+
+
+def batch(scalar_sim_s_per_s: float) -> dict[str, Any]:
+    simulate_batch("apd", _fig4_batch(2), 0.01, lyapunov=True)  # compiled (or cache loaded)
+    out: dict[str, Any] = {}
+    for m in (100, 1000, 10000):
+        sc = _fig4_batch(m)
+        duration = 2.0 if m < 10000 else 0.5
+        wall = cpu = float("inf")
+        for _ in range(3):
+            t0, c0 = time.perf_counter(), time.process_time()
+            simulate_batch("apd", sc, duration, lyapunov=True)
+            wall = min(wall, time.perf_counter() - t0)
+            cpu = min(cpu, time.process_time() - c0)
+        out[f"M{m}"] = {"sim_s_per_wall_s": m * duration / wall,
+                        "sim_s_per_cpu_s": m * duration / cpu,
+                        "vs_scalar": m * duration / wall / scalar_sim_s_per_s,
+                        "numpy_rk4_ns": _numpy_rk4_ns(m)}
+    out["goal_ge_2000_sim_s_per_s_at_M_ge_1000"] = min(
+        out[k]["sim_s_per_cpu_s"] for k in ("M1000", "M10000")) >= 2000.0
+    return out
+
+
+def sweep() -> dict[str, Any]:
+    config = load_config()
+    execute(SWEEP, config, processes=1, chunk=1)  # the kernel compiled before the clock
+    t = {}
+    for label, procs in (("1_process", 1), ("2_processes", 2)):
+        t0 = time.perf_counter()
+        execute(SWEEP, config, processes=procs, chunk=25)
+        t[label] = time.perf_counter() - t0
+    out: dict[str, Any] = {"scenarios": 200, "sim_s": 2000.0,
+                           **{f"wall_s_{k}": v for k, v in t.items()},
+                           "speed_up_2_vs_1": t["1_process"] / t["2_processes"]}
+    try:
+        from distributed import LocalCluster
+    except ImportError:
+        out["dask"] = "not installed (pip install 'rtloop[cluster]')"
+        return out
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        execute(SWEEP, config, executor=cluster.scheduler_address, chunk=100)  # warm workers
+        t0 = time.perf_counter()
+        execute(SWEEP, config, executor=cluster.scheduler_address, chunk=25)
+        dask_s = time.perf_counter() - t0
+    out["wall_s_dask_2_workers"] = dask_s
+    out["dask_vs_pool"] = t["2_processes"] / dask_s
+    return out
+
+
+def run() -> dict[str, Any]:
+    s = scalar()
+    return {"scalar": s, "batch": batch(s["run_scenario_sim_s_per_wall_s"]), "sweep": sweep()}
