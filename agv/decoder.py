@@ -38,7 +38,9 @@ a wrong one.
 from __future__ import annotations
 
 import enum
+import functools
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -61,9 +63,9 @@ class DecoderState(enum.IntEnum):
     LOST = 4
 
 
-@dataclass(frozen=True, slots=True)
-class DecoderStatus:
-    """Decoder output after a sample or edge.
+class DecoderStatus(NamedTuple):
+    """Decoder output after a sample or edge (a NamedTuple: one is built per edge, and it
+    costs half of a frozen dataclass).
 
     ``position`` is the track cell whose bit the latest edge clocked, or None unless
     TENTATIVE or LOCKED; ``edges`` counts sync edges so far (a new edge changes it);
@@ -74,6 +76,11 @@ class DecoderStatus:
     position: int | None
     edges: int
     span: int
+
+
+#: DecoderStatus((state, position, edges, span)) without the NamedTuple's Python-level
+#: __new__ (half the cost; the decoder builds one per edge)
+_status = functools.partial(tuple.__new__, DecoderStatus)
 
 
 @dataclass(frozen=True)
@@ -175,40 +182,45 @@ class SerialDecoder:
 
     def clock_bit(self, bit: int, direction: int) -> DecoderStatus:
         """One sync edge crossed moving ``direction`` (+1/-1) that latched code ``bit``."""
+        # Runs once per edge: the register fields are read once into locals, and the
+        # common case (a new bit continuing a full register) takes no detour.
         if bit != 0 and bit != 1:
             check_level("bit", bit)
-        check_direction(direction)
+        if direction != 1 and direction != -1:
+            check_direction(direction)
         self._edges += 1
-        if direction == self._prev_dir or self._prev_dir == 0:
+        prev = self._prev_dir
+        if direction == prev or prev == 0:
             self._cur += direction
         self._prev_dir = direction
-        cur, n = self._cur, self.n
-        if self._len == 0:
+        cur, n, length = self._cur, self.n, self._len
+        if length == 0:
             self._new_bits += 1
             self._bits, self._len, self._vlo = bit, 1, cur
             if self._state is DecoderState.NO_FIX:
                 self._state = DecoderState.ACQUIRING
             return self._publish()
         rel = cur - self._vlo
-        if 0 <= rel < self._len:  # re-read of a cell still in the register
+        if 0 <= rel < length:  # re-read of a cell still in the register
             if (self._bits >> rel) & 1 != bit:
                 self._bit_errors += 1
                 self._fail(bit)
             return self._publish()
         self._new_bits += 1
-        if rel == self._len:  # new bit at the high end
-            self._bits |= bit << rel
-            if self._len == n:
-                self._bits >>= 1
+        if rel == length:  # new bit at the high end
+            bits = self._bits | bit << rel
+            if length == n:
+                bits >>= 1
                 self._vlo += 1
             else:
-                self._len += 1
+                length += 1
         else:  # rel == -1: new bit at the low end
-            self._bits = (self._bits << 1 | bit) & self._mask
+            bits = (self._bits << 1 | bit) & self._mask
             self._vlo -= 1
-            if self._len < n:
-                self._len += 1
-        if self._len == n:
+            if length < n:
+                length += 1
+        self._bits, self._len = bits, length
+        if length == n:
             self._check_window(bit)
         return self._publish()
 
@@ -219,15 +231,17 @@ class SerialDecoder:
                 self._off_track += 1
                 self._fail(bit)
             return
-        candidate = cell - self._vlo
-        vlo, vhi = self._vlo, self._vlo + self.n - 1
-        if self._offset is None:
+        vlo = self._vlo
+        candidate = cell - vlo
+        vhi = vlo + self.n - 1
+        offset = self._offset
+        if offset is None:
             self._offset = candidate
             self._span_lo, self._span_hi = vlo, vhi
             self._state = DecoderState.TENTATIVE
         else:
-            jump = candidate - self._offset
-            if self._wrap:
+            jump = candidate - offset
+            if jump and self._wrap:
                 jump = (jump + self._wrap // 2) % self._wrap - self._wrap // 2
             if jump:
                 if jump == 1 or jump == -1:
@@ -236,8 +250,10 @@ class SerialDecoder:
                     self._bit_errors += 1
                 self._fail(bit)
                 return
-            self._span_lo = min(self._span_lo, vlo)
-            self._span_hi = max(self._span_hi, vhi)
+            if vlo < self._span_lo:
+                self._span_lo = vlo
+            if vhi > self._span_hi:
+                self._span_hi = vhi
         if (self._state is DecoderState.TENTATIVE
                 and self._span_hi - self._span_lo + 1 >= self._lock_span):
             self._state = DecoderState.LOCKED
@@ -246,15 +262,16 @@ class SerialDecoder:
                 self._relocks += 1
 
     def _publish(self) -> DecoderStatus:
-        pos: int | None = None
-        span = 0
-        if self._offset is not None:
-            pos = self._cur + self._offset
-            if self._wrap:
-                pos %= self._wrap
-            span = self._span_hi - self._span_lo + 1
-        self._status = DecoderStatus(self._state, pos, self._edges, span)
-        return self._status
+        offset = self._offset
+        if offset is None:
+            self._status = st = _status((self._state, None, self._edges, 0))
+            return st
+        pos = self._cur + offset
+        if self._wrap:
+            pos %= self._wrap
+        self._status = st = _status((self._state, pos, self._edges,
+                                     self._span_hi - self._span_lo + 1))
+        return st
 
     # ---- batch path: same results as the streaming calls, vectorised where trivial ----
 

@@ -40,11 +40,13 @@ def _decode_costs() -> dict[str, float]:
     bits = track.code.astype(np.int64)
     dirs = np.ones(len(bits), dtype=np.int64)
     blist, dlist = bits.tolist(), dirs.tolist()
-    dec = SerialDecoder(track)
-    t0 = time.perf_counter()
-    for b, d in zip(blist, dlist):
-        dec.clock_bit(b, d)
-    per_bit_stream = (time.perf_counter() - t0) / len(blist)
+    per_bit_stream = float("inf")
+    for _ in range(5):  # best of 5: the least disturbed by other work on a shared machine
+        dec = SerialDecoder(track)
+        t0 = time.perf_counter()
+        for b, d in zip(blist, dlist):
+            dec.clock_bit(b, d)
+        per_bit_stream = min(per_bit_stream, (time.perf_counter() - t0) / len(blist))
     # samples: 8 per cell, sync edge at mid-cell
     per_cell = 8
     x = (np.arange(len(bits) * per_cell) + 0.5) / per_cell

@@ -8,6 +8,7 @@ controller never runs inside the right-hand side.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 from rtloop.control.robot import Acceleration3, RobotModel, Vector
@@ -83,7 +84,7 @@ def integrator(model: RobotModel, period_s: float, substeps: int = 1) -> Integra
     h = period_s / substeps
     acc3 = model.three_joint_acceleration() if model.n == 3 else None
     if acc3 is not None and substeps == 1:
-        return lambda q, qd, u: rk4_step3(acc3, q, qd, u, h)
+        return functools.partial(rk4_step3, acc3, h=h)  # a C-level call, not a lambda
     return lambda q, qd, u: hold_and_integrate(model, q, qd, u, period_s, substeps)
 
 
@@ -93,6 +94,7 @@ def hold_and_integrate(model: RobotModel, q: Vector, qd: Vector, u: Vector, peri
     if substeps < 1:
         raise ValueError(f"substeps = {substeps!r}: must be an integer >= 1")
     h = period_s / substeps
+    acc3 = model.three_joint_acceleration() if len(q) == 3 else None
     for _ in range(substeps):
-        q, qd = rk4_step(model, q, qd, u, h)
+        q, qd = rk4_step(model, q, qd, u, h) if acc3 is None else rk4_step3(acc3, q, qd, u, h)
     return q, qd

@@ -10,7 +10,6 @@ step later. The decoder is right; without the look-ahead the rule counted those 
 
 from __future__ import annotations
 
-import dataclasses
 from functools import lru_cache
 
 import pytest
@@ -55,7 +54,7 @@ def offset_decoder(cells: int) -> type[SerialDecoder]:
         def _publish(self) -> DecoderStatus:
             st = super()._publish()
             if st.position is not None:
-                self._status = dataclasses.replace(st, position=st.position + cells)
+                self._status = st._replace(position=st.position + cells)
             return self._status
 
     return Offset
