@@ -10,8 +10,8 @@
   of this process (goal >= 2000 at M >= 1000), and as a multiple of the scalar path; beside
   it ``numpy_rk4_ns``, what one RK4 plant step costs per scenario as NumPy column
   operations (why the batch loop is compiled: control/batch_kernel.py);
-- ``sweep``: a 200-scenario apd sweep on 1 and 2 local processes, and on a local Dask cluster
-  of 2 worker processes (started before the clock, as a cluster would be).
+- ``sweep``: a 400-scenario apd sweep (20 s each) on 1 and 2 local processes, and on a local
+  Dask cluster of 2 worker processes (started before the clock, as a cluster would be).
 
 The machine is shared: every figure is a best of repeats, and the ratios are what to compare.
 """
@@ -39,8 +39,9 @@ from rtloop.tools.sweep import execute
 DURATION_S = 5.0
 URL = "sim://tomei3?payload_kg=0&initial_error_mm=412"
 SWEEP = SweepSpec("apd", (parse_axis("gamma=0.001:10:20:log"),
-                          parse_axis("initial_error_mm=1:700:10:log")),
-                  fixed={"payload_kg": 0.0, "duration_s": 10.0})
+                          parse_axis("initial_error_mm=1:700:20:log")),
+                  fixed={"payload_kg": 0.0, "duration_s": 20.0})
+SWEEP_RUNS, SWEEP_SIM_S = 400, 8000.0
 
 
 def _best(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, float]:
@@ -157,13 +158,13 @@ def batch(scalar_sim_s_per_s: float) -> dict[str, Any]:
 
 def sweep() -> dict[str, Any]:
     config = load_config()
-    execute(SWEEP, config, processes=1, chunk=1)  # the kernel compiled before the clock
+    simulate_batch("apd", _fig4_batch(2), 0.01, lyapunov=True)  # compiled before the clock
     t = {}
     for label, procs in (("1_process", 1), ("2_processes", 2)):
         t0 = time.perf_counter()
-        execute(SWEEP, config, processes=procs, chunk=25)
+        execute(SWEEP, config, processes=procs, chunk=50)
         t[label] = time.perf_counter() - t0
-    out: dict[str, Any] = {"scenarios": 200, "sim_s": 2000.0,
+    out: dict[str, Any] = {"scenarios": SWEEP_RUNS, "sim_s": SWEEP_SIM_S,
                            **{f"wall_s_{k}": v for k, v in t.items()},
                            "speed_up_2_vs_1": t["1_process"] / t["2_processes"]}
     try:
@@ -173,9 +174,10 @@ def sweep() -> dict[str, Any]:
         return out
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster:
-        execute(SWEEP, config, executor=cluster.scheduler_address, chunk=100)  # warm workers
+        execute(SweepSpec("apd", (parse_axis("gamma=0.1,0.2"),), fixed={"duration_s": 0.1}),
+                config, executor=cluster.scheduler_address, chunk=1)  # both workers warm
         t0 = time.perf_counter()
-        execute(SWEEP, config, executor=cluster.scheduler_address, chunk=25)
+        execute(SWEEP, config, executor=cluster.scheduler_address, chunk=50)
         dask_s = time.perf_counter() - t0
     out["wall_s_dask_2_workers"] = dask_s
     out["dask_vs_pool"] = t["2_processes"] / dask_s
