@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
+import math
 import os
 import time
 from collections.abc import Callable, Iterator
@@ -89,7 +90,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--processes", type=integer("N", "processes", 1, 1024), metavar="N",
                    help="local processes (default: every core)")
     p.add_argument("--chunk", type=integer("N", "scenarios per chunk", 1, 100_000),
-                   default=CHUNK, metavar="N", help=f"scenarios per chunk (default {CHUNK})")
+                   metavar="N", help=f"scenarios per chunk (default: about four chunks per "
+                                     f"process, at most {CHUNK})")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -133,10 +135,17 @@ def _dask(address: str, config: Config, controller: str,
 
 
 def execute(spec: SweepSpec, config: Config, executor: str = "local",
-            processes: int | None = None, chunk: int = CHUNK,
+            processes: int | None = None, chunk: int | None = None,
             progress: Callable[[float], None] | None = None) -> list[dict[str, Any]]:
-    """Every scenario of ``spec`` with its axis values and metrics, in scenario order."""
+    """Every scenario of ``spec`` with its axis values and metrics, in scenario order.
+
+    ``chunk``: scenarios per chunk; None: at most ``CHUNK``, and small enough that every
+    local process (or, on a cluster, 16 workers) gets about four chunks.
+    """
     rows = scenarios(spec, config)
+    if chunk is None:
+        spread = 4 * ((processes or os.cpu_count() or 1) if executor == "local" else 16)
+        chunk = max(1, min(CHUNK, math.ceil(len(rows) / spread)))
     parts = chunks(rows, chunk)
     if executor == "local":
         results = _local(config, spec.controller, parts, processes)
