@@ -22,7 +22,7 @@ import numpy as np
 from rtloop.control.divergence import Divergence, check_arm_state
 from rtloop.control.dynamics import integrator
 from rtloop.control.robot import RobotModel, Vector
-from rtloop.control.types import JointMeasurement
+from rtloop.control.types import JointMeasurement, new_measurement
 
 
 @dataclass(frozen=True)
@@ -58,7 +58,7 @@ def simulate(plant: RobotModel, controller: Any, q_init: Vector, duration_s: flo
         t = k * period_s
         if estimate is not None:
             p_log.append(estimate(state))
-        cmd, state = step(state, JointMeasurement(t, q, qd), period_s)
+        cmd, state = step(state, new_measurement((t, q, qd)), period_s)
         u = cmd.torque_nm
         diverged = check_arm_state(t, q, qd, u)
         if diverged is not None:

@@ -7,6 +7,7 @@ build on the control path) in SI units, the unit in the field name.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -27,6 +28,13 @@ class TorqueCommand(NamedTuple):
 
     torque_nm: Vector
     limit_active: tuple[int, ...]
+
+
+#: The records built at every sample (the limiter's command, control.simulate's measurement)
+#: from a tuple of their fields in order, without the NamedTuple's Python-level __new__ (half
+#: the cost): new_command((torque_nm, limit_active)), new_measurement((t_s, q, qd)).
+new_command = functools.partial(tuple.__new__, TorqueCommand)
+new_measurement = functools.partial(tuple.__new__, JointMeasurement)
 
 
 def zero_command(n: int) -> TorqueCommand:
@@ -50,7 +58,7 @@ class TorqueLimiter:
         # The common case first: no joint near any limit (a NaN passes through either way).
         lim = self._smallest
         if self._unlimited or (-lim <= min(u) and max(u) <= lim):
-            return TorqueCommand(tuple(u), self._no_flags)
+            return new_command((tuple(u), self._no_flags))
         out = []
         flags = []
         for ui, lim in zip(u, self.limits_nm):
