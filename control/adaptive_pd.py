@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -91,6 +92,10 @@ class AdaptivePD:
         return self.limiter(u), APDState(p_next)
 
 
+#: APDState((estimate,)) from a tuple of its fields (tuple.__new__: half a NamedTuple call)
+_new_state = functools.partial(tuple.__new__, APDState)
+
+
 class PayloadAdaptivePD(AdaptivePD):
     """Eqs. (19)-(20) in the form of Section VI: p = m_p, E = e_B, known part e_A.
 
@@ -131,4 +136,4 @@ class PayloadAdaptivePD(AdaptivePD):
         scale = 2.0 / (1.0 + 2.0 * (e1 * e1 + e2 * e2 + e3 * e3))
         g = self.gamma
         rate = b1 * (g * v1 + scale * e1) + b2 * (g * v2 + scale * e2) + b3 * (g * v3 + scale * e3)
-        return self.limiter(u), APDState((m_hat - self.beta * dt * rate,))
+        return self.limiter(u), _new_state(((m_hat - self.beta * dt * rate,),))

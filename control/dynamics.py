@@ -8,7 +8,6 @@ controller never runs inside the right-hand side.
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
 
 from rtloop.control.robot import Acceleration3, RobotModel, Vector
@@ -84,7 +83,7 @@ def integrator(model: RobotModel, period_s: float, substeps: int = 1) -> Integra
     h = period_s / substeps
     acc3 = model.three_joint_acceleration() if model.n == 3 else None
     if acc3 is not None and substeps == 1:
-        return functools.partial(rk4_step3, acc3, h=h)  # a C-level call, not a lambda
+        return lambda q, qd, u: rk4_step3(acc3, q, qd, u, h)
     return lambda q, qd, u: hold_and_integrate(model, q, qd, u, period_s, substeps)
 
 
