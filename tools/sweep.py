@@ -167,6 +167,9 @@ def execute(spec: SweepSpec, config: Config, executor: str = "local",
 def run(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     spec = spec_from_args(args)
+    if args.executor != "local" and not args.executor.startswith("tcp://"):
+        raise ValueError(f"--executor {args.executor!r}: expected local or tcp://HOST:PORT "
+                         "(a Dask scheduler)")
     if not args.out.parent.exists():
         raise FileNotFoundError(f"--out {str(args.out)!r}: directory {str(args.out.parent)!r} "
                                 "does not exist")
