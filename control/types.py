@@ -7,6 +7,7 @@ build on the control path) in SI units, the unit in the field name.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from typing import NamedTuple
@@ -68,6 +69,13 @@ class TorqueCommand(NamedTuple):
     limit_active: tuple[int, ...]
 
 
+#: The records built at every sample (the limiter's command, control.simulate's measurement)
+#: from a tuple of their fields in order, without the NamedTuple's Python-level __new__ (half
+#: the cost): new_command((torque_nm, limit_active)), new_measurement((t_s, q, qd)).
+new_command = functools.partial(tuple.__new__, TorqueCommand)
+new_measurement = functools.partial(tuple.__new__, JointMeasurement)
+
+
 def zero_command(n: int) -> TorqueCommand:
     return TorqueCommand((0.0,) * n, (0,) * n)
 
@@ -83,10 +91,13 @@ class TorqueLimiter:
         self.limits_nm = tuple(float(x) for x in limits_nm)
         self._unlimited = all(math.isinf(x) for x in self.limits_nm)
         self._no_flags = (0,) * len(self.limits_nm)
+        self._smallest = min(self.limits_nm) if self.limits_nm else math.inf
 
     def __call__(self, u: Vector | list[float]) -> TorqueCommand:
-        if self._unlimited:
-            return TorqueCommand(tuple(u), self._no_flags)
+        # The common case first: no joint near any limit (a NaN passes through either way).
+        lim = self._smallest
+        if self._unlimited or (-lim <= min(u) and max(u) <= lim):
+            return new_command((tuple(u), self._no_flags))
         out = []
         flags = []
         for ui, lim in zip(u, self.limits_nm):

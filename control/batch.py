@@ -1,0 +1,249 @@
+"""M closed loops at once: the float regulators and the RK4 ZOH plant, scenarios as arrays.
+
+The scalar path (``control.simulate`` with one regulator object) runs one scenario in plain
+Python. A question such as "for which gains, payloads and initial errors does the adaptive PD
+converge?" needs thousands. Here every scenario is a row of NumPy arrays (M x 3 and M): its
+own gains, payloads, set point, torque limit and initial state, run by the same formulas as
+the scalar path:
+
+- the regulators of ``control.factory``: ``pd`` (14), ``pd_exact`` (5), ``pd_setpoint`` (6),
+  ``pid`` and ``pid_g`` (forward Euler integral, conditional anti-windup), ``apd`` (19)-(20)
+  in the form of Section VI (forward Euler adaptation), each torque clipped to its limit;
+- the arm of eq. (36) (``control.tomei3``), RK4 over each period with the torque held.
+
+The loop itself is compiled (``control.batch_kernel``, which says why). A scenario whose
+state leaves the physical range (``control.divergence``) stops there and is reported with
+the time. Trajectories are kept only on request (``record=True``: N x M x 3 floats); the
+metrics of a sweep are accumulated on the way: settling times, final error, peak torque,
+final estimate, and how often the Lyapunov function of Theorem 4 rose (``lyapunov``):
+
+    V = gamma (qd^T B(q) qd / 2 + q~^T Kp q~ / 2) + 2 q~^T B(q) qd / (1 + 2 q~^T q~)
+        + (m^ - m_p)^2 / (2 beta)
+
+(the function of the proof: with (19)-(20) its derivative along the continuous loop is
+negative semidefinite when gamma satisfies (21)).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from rtloop.control.casestudy import SETTLING_THRESHOLDS_MM
+from rtloop.control.config import Config
+from rtloop.control.tomei3 import ArmParameters
+
+#: the regulators with a batch form (``batch_kernel.CODES``; numba is imported at the first
+#: run, not by every command that lists them)
+BATCH_REGULATORS = ("pd", "pd_exact", "pd_setpoint", "pid", "pid_g", "apd")
+
+Array = np.ndarray
+
+
+@dataclass(frozen=True)
+class BatchScenarios:
+    """M scenarios; every field has one entry (or row of three, per joint) per scenario.
+
+    q_init_rad, setpoint_rad, kp, kd, ki, torque_limit_nm: (M, 3); gamma, beta,
+    true_payload_kg, nominal_payload_kg: (M,). ``qd_init_rad_s`` defaults to rest.
+    """
+
+    q_init_rad: Array
+    setpoint_rad: Array
+    true_payload_kg: Array
+    nominal_payload_kg: Array
+    kp: Array
+    kd: Array
+    ki: Array
+    gamma: Array
+    beta: Array
+    torque_limit_nm: Array
+    qd_init_rad_s: Array | None = None
+    params: ArmParameters = field(default_factory=ArmParameters)
+
+    def __post_init__(self) -> None:
+        m = len(self.gamma)
+        for name in ("q_init_rad", "setpoint_rad", "kp", "kd", "ki", "torque_limit_nm"):
+            shape = np.shape(getattr(self, name))
+            if shape != (m, 3):
+                raise ValueError(f"{name}: shape {shape}: expected ({m}, 3), one row of three "
+                                 "joints per scenario")
+        for name in ("beta", "true_payload_kg", "nominal_payload_kg"):
+            shape = np.shape(getattr(self, name))
+            if shape != (m,):
+                raise ValueError(f"{name}: shape {shape}: expected ({m},), one per scenario")
+        for name in ("kp", "kd", "ki", "gamma", "beta", "torque_limit_nm"):
+            v = np.asarray(getattr(self, name), dtype=float)
+            if not np.all(v > 0.0):  # also refuses NaN
+                raise ValueError(f"{name}: every entry must be > 0 (a gain, a limit)")
+        for name in ("true_payload_kg", "nominal_payload_kg"):
+            v = np.asarray(getattr(self, name), dtype=float)
+            if not np.all((v >= 0.0) & np.isfinite(v)):
+                raise ValueError(f"{name}: every entry must be a finite mass >= 0 kg")
+
+    @property
+    def size(self) -> int:
+        return len(self.gamma)
+
+    @classmethod
+    def from_config(cls, config: Config, q_init_rad: npt.ArrayLike,
+                    true_payload_kg: npt.ArrayLike, nominal_payload_kg: npt.ArrayLike | None = None,
+                    kp_scale: npt.ArrayLike = 1.0, kd_scale: npt.ArrayLike = 1.0,
+                    gamma: npt.ArrayLike | None = None,
+                    beta: npt.ArrayLike | None = None) -> BatchScenarios:
+        """M scenarios of a configuration: its set point, gains, limits and arm, with the
+        given initial positions (M, 3) and payloads, and gains scaled or replaced per
+        scenario (each argument a number or one entry per scenario)."""
+        c = config.controller
+        q = np.atleast_2d(np.asarray(q_init_rad, dtype=float))
+        m = len(q)
+
+        def each(value: npt.ArrayLike | None, default: float) -> Array:
+            v = np.asarray(default if value is None else value, dtype=float)
+            out: Array = np.broadcast_to(v, (m,)).copy()
+            return out
+
+        def joints(values: tuple[float, ...], scale: Array | float = 1.0) -> Array:
+            out: Array = np.tile(np.array(values, dtype=float), (m, 1)) * np.reshape(scale, (-1, 1))
+            return out
+
+        return cls(q, joints(c.setpoint_rad), each(true_payload_kg, 0.0),
+                   each(nominal_payload_kg, c.nominal_payload_kg),
+                   joints(c.kp, each(kp_scale, 1.0)), joints(c.kd, each(kd_scale, 1.0)),
+                   joints(c.ki), each(gamma, c.gamma), each(beta, c.beta),
+                   joints(config.robot.torque_limit_nm), params=config.robot.params)
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """What ``simulate_batch`` measured, one entry per scenario (M,) unless said otherwise.
+
+    settling_s: threshold name ("1mm", ...) -> first time after which the error stays below
+    it to the end, NaN if never. diverged_at_s: NaN if the scenario stayed in range.
+    lyapunov_rise_fraction: fraction of sample-to-sample steps where V rose (NaN when not
+    computed). t_s, q_rad, qd_rad_s, torque_nm, payload_estimate_kg: the trajectories
+    (N,), (N, M, 3), (N, M) with ``record=True``, else None.
+    """
+
+    settling_s: dict[str, Array]
+    final_error_mm: Array
+    peak_torque_nm: Array
+    final_estimate_kg: Array
+    diverged_at_s: Array
+    lyapunov_rise_fraction: Array
+    t_s: Array | None = None
+    q_rad: Array | None = None
+    qd_rad_s: Array | None = None
+    torque_nm: Array | None = None
+    payload_estimate_kg: Array | None = None
+
+
+def _end_effector(q1: Array, q2: Array, q3: Array, l2: float, l3: float) -> Array:
+    reach = l2 * np.cos(q2) + l3 * np.cos(q2 + q3)
+    return np.stack((np.cos(q1) * reach, np.sin(q1) * reach,
+                     l2 * np.sin(q2) + l3 * np.sin(q2 + q3)))
+
+
+def error_mm(q: Array, setpoint: Array, links: tuple[float, float]) -> Array:
+    """End-effector distance to the set point, mm, per column of q (3, M)."""
+    l2, l3 = links
+    r = setpoint
+    d = _end_effector(q[0], q[1], q[2], l2, l3) - _end_effector(r[0], r[1], r[2], l2, l3)
+    out: Array = 1000.0 * np.sqrt(np.sum(d * d, axis=0))
+    return out
+
+
+def initial_offsets_rad(setpoint: Array, direction: Array, error_mm_: Array,
+                        links: tuple[float, float] = (0.5, 0.5)) -> Array:
+    """delta (M,) with |p(q0 - delta d) - p(q0)| = error, for M scenarios (columns).
+
+    ``casestudy.initial_offset_rad`` for columns (setpoint and direction (3, M)): the
+    smallest such delta in (0, pi], bracketed on a grid of 64 steps, then bisected to 1e-15
+    rad. Where the distance grows with delta (along (1, 1, 1) up to 753 mm) it is the scalar
+    function's delta.
+
+    Raises:
+        ValueError: an error is not reached along its direction within pi rad.
+    """
+    target = np.asarray(error_mm_, dtype=float)
+
+    def err(d: Array) -> Array:
+        e: Array = error_mm(setpoint - d * direction, setpoint, links) - target
+        return e
+
+    lo, hi = np.zeros_like(target), np.full_like(target, np.nan)
+    for d in np.linspace(0.0, math.pi, 65)[1:]:
+        reached = np.isnan(hi) & (err(np.full_like(target, d)) >= 0.0)
+        hi = np.where(reached, d, hi)
+        lo = np.where(np.isnan(hi), d, lo)
+    if np.isnan(hi).any():
+        worst = float(target[np.isnan(hi)].max())
+        raise ValueError(f"initial error {worst:g} mm is not reachable from this set point "
+                         "along its direction within pi rad")
+    for _ in range(60):  # pi / 64 / 2^60 < 1e-15
+        mid = 0.5 * (lo + hi)
+        below = err(mid) < 0.0
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    out: Array = 0.5 * (lo + hi)
+    return out
+
+
+def simulate_batch(regulator: str, scenarios: BatchScenarios, duration_s: float,
+                   period_s: float = 1e-3, record: bool = False,
+                   lyapunov: bool = False) -> BatchResult:
+    """Run ``regulator`` on every scenario for ``duration_s`` from its initial state.
+
+    The sampling, the hold and the rows are those of ``control.simulate``: row k holds the
+    sample at t_k = k h, the torque computed from it and the estimate before its update.
+    ``lyapunov`` (apd only) counts the rises of V of Theorem 4 between samples.
+    """
+    if regulator not in BATCH_REGULATORS:
+        raise ValueError(f"controller {regulator!r} has no batch form: choose one of "
+                         f"{list(BATCH_REGULATORS)}")
+    if not (math.isfinite(duration_s) and duration_s > 0.0):
+        raise ValueError(f"duration_s = {duration_s!r}: must be a finite time > 0 s")
+    from rtloop.control.batch_kernel import CODES, run_batch
+
+    sc = scenarios
+    steps = int(round(duration_s / period_s)) + 1
+    m = sc.size
+    par = sc.params
+
+    def rows(a: Array) -> Array:
+        return np.ascontiguousarray(np.asarray(a, dtype=float))
+
+    def theta(payload: Array) -> Array:  # (M, 10): a1..a8, b1, b2 of each scenario
+        return np.stack([np.array(par.at_payload(float(x))) for x in payload]) if m else \
+            np.zeros((0, 10))
+
+    true_kg, nominal_kg = rows(sc.true_payload_kg), rows(sc.nominal_payload_kg)
+    plant_th = theta(true_kg)
+    model_th = plant_th if regulator == "pd_exact" else theta(nominal_kg)
+    q_init = rows(sc.q_init_rad)
+    qd_init = np.zeros_like(q_init) if sc.qd_init_rad_s is None else rows(sc.qd_init_rad_s)
+    thresholds = np.array(list(SETTLING_THRESHOLDS_MM.values()), dtype=float)
+    settle = np.empty((m, len(thresholds)))
+    final_err, peak, final_est, diverged_at, rise = (np.empty(m) for _ in range(5))
+    shape = (steps, m) if record else (0, 0)
+    q_log, qd_log, u_log = (np.full(shape + (3,), np.nan) for _ in range(3))
+    est_log = np.full(shape, np.nan)
+    run_batch(CODES[regulator], steps, float(period_s), q_init, qd_init, rows(sc.setpoint_rad),
+              rows(sc.kp), rows(sc.kd), rows(sc.ki), rows(sc.gamma), rows(sc.beta),
+              rows(sc.torque_limit_nm), plant_th, model_th,
+              np.array(par.friction_nm_s_per_rad, dtype=float), np.array(par.b_0kg, dtype=float),
+              np.array(par.b_slope_per_kg, dtype=float),
+              np.array(par.link_lengths_m, dtype=float), true_kg, nominal_kg, thresholds,
+              lyapunov, record, settle, final_err, peak, final_est, diverged_at, rise,
+              q_log, qd_log, u_log, est_log)
+    return BatchResult(
+        settling_s={key: settle[:, i] for i, key in enumerate(SETTLING_THRESHOLDS_MM)},
+        final_error_mm=final_err, peak_torque_nm=peak, final_estimate_kg=final_est,
+        diverged_at_s=diverged_at, lyapunov_rise_fraction=rise,
+        t_s=np.arange(steps) * period_s if record else None,
+        q_rad=q_log if record else None, qd_rad_s=qd_log if record else None,
+        torque_nm=u_log if record else None,
+        payload_estimate_kg=est_log if record else None,
+    )
