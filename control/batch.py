@@ -33,7 +33,7 @@ import numpy as np
 import numpy.typing as npt
 
 from rtloop.control.casestudy import SETTLING_THRESHOLDS_MM
-from rtloop.control.config import Config
+from rtloop.control.config import Config, tomei3_robot
 from rtloop.control.tomei3 import ArmParameters
 
 #: the regulators with a batch form (``batch_kernel.CODES``; numba is imported at the first
@@ -114,7 +114,8 @@ class BatchScenarios:
                    each(nominal_payload_kg, c.nominal_payload_kg),
                    joints(c.kp, each(kp_scale, 1.0)), joints(c.kd, each(kd_scale, 1.0)),
                    joints(c.ki), each(gamma, c.gamma), each(beta, c.beta),
-                   joints(config.robot.torque_limit_nm), params=config.robot.params)
+                   joints(config.robot.torque_limit_nm),
+                   params=tomei3_robot(config, "the batch engine (rtloop sweep)").params)
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ import numpy as np
 
 from rtloop.control.batch import (BATCH_REGULATORS, BatchScenarios, initial_offsets_rad,
                                   simulate_batch)
-from rtloop.control.config import Config
+from rtloop.control.config import Config, tomei3_robot
 
 #: axis name -> (unit, lowest, highest, lowest excluded)
 AXES: dict[str, tuple[str, float, float, bool]] = {
@@ -45,6 +45,9 @@ METRICS = ("settle_1mm_s", "settle_0.1mm_s", "settle_0.01mm_s", "final_error_mm"
 CONVERGED_MM = 0.1
 GRAMMAR = "NAME=V1,V2,... or NAME=LO:HI:N[:log]"
 RANDOM_GRAMMAR = "NAME=LO:HI[:log]"
+
+#: what a URDF configuration is told: the batch engine is the paper's arm in closed form
+SWEPT = "rtloop sweep (the batch engine of the paper's 3-joint arm)"
 
 
 @dataclass(frozen=True)
@@ -209,7 +212,7 @@ def run_chunk(config: Config, controller: str, chunk: list[dict[str, Any]]) -> l
     direction = np.array([r["direction"] for r in chunk], dtype=float)   # (M, 3)
     setpoint = np.tile(q0[:, None], (1, len(chunk)))
     delta = initial_offsets_rad(setpoint, direction.T, col["initial_error_mm"],
-                                config.robot.params.link_lengths_m)
+                                tomei3_robot(config, SWEPT).params.link_lengths_m)
     q_init = q0[None, :] - delta[:, None] * direction
     sc = BatchScenarios.from_config(config, q_init, col["payload_kg"], col["nominal_payload_kg"],
                                     col["kp_scale"], col["kd_scale"], col["gamma"], col["beta"])
@@ -249,7 +252,7 @@ def gamma_bound(config: Config, rows: list[dict[str, Any]]) -> list[float]:
 
     out = []
     for row in rows:
-        key = (config.robot.params, row["payload_kg"], row["nominal_payload_kg"])
+        key = (tomei3_robot(config, SWEPT).params, row["payload_kg"], row["nominal_payload_kg"])
         c = config.controller
         cfg = replace(config, robot=replace(config.robot, payload_kg=key[1]),
                       controller=replace(c, nominal_payload_kg=key[2],

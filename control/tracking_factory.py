@@ -23,6 +23,7 @@ from typing import Any, NamedTuple
 
 from rtloop.control.config import TRACKING_TABLE_HELP, Config
 from rtloop.control.robot import Vector
+from rtloop.control.tomei3 import Tomei3
 from rtloop.control.tracking import AdaptiveTracking, SlotineLi
 from rtloop.control.trajectory import QuinticTrajectory, TrajectoryPoint
 from rtloop.control.types import JointMeasurement, TorqueCommand
@@ -76,11 +77,14 @@ def make_tracker(name: str, config: Config, trajectory: Trajectory) -> FromFirst
     c = config.controller
     arm = config.robot.plant(c.nominal_payload_kg)
     lim = config.robot.limiter()
+    # theta^(0): the nominal model's parameters (the paper's a1..a8, b1, b2; a URDF arm's
+    # inertial parameters per link, with the payload)
+    theta = arm.theta if isinstance(arm, Tomei3) else arm.dynamic_parameters
     law: Any
     if name == "tracking":
-        law = AdaptiveTracking(arm, trajectory, arm.theta, c.kp, c.kd, t.gamma, t.beta, lim)
+        law = AdaptiveTracking(arm, trajectory, theta, c.kp, c.kd, t.gamma, t.beta, lim)
     else:
-        law = SlotineLi(arm, trajectory, arm.theta, t.slotine_li_kd, t.slotine_li_lambda,
+        law = SlotineLi(arm, trajectory, theta, t.slotine_li_kd, t.slotine_li_lambda,
                         t.slotine_li_beta, lim)
     return FromFirstSample(law)
 

@@ -65,12 +65,22 @@ class UrdfRobotConfig:
         return TorqueLimiter(self.torque_limit_nm)
 
     def end_effector_distance_m(self, q: np.ndarray, q0: np.ndarray) -> np.ndarray:
-        """Distance of the payload point at each row of ``q`` from where it is at ``q0``, m."""
+        """Distance of the payload point at each row of ``q`` from where it is at ``q0`` (one
+        configuration, or one per row: a trajectory), m; NaN where a row is not finite."""
         arm = self.plant(0.0)
         x = np.asarray(q, dtype=float)
         rows = x.reshape(-1, x.shape[-1])
-        at = arm.end_effector_position(tuple(np.asarray(q0, dtype=float)))
-        d = np.array([np.linalg.norm(arm.end_effector_position(tuple(r)) - at) for r in rows])
+        ref = np.broadcast_to(np.asarray(q0, dtype=float), x.shape).reshape(rows.shape)
+        fixed = np.ndim(q0) == 1
+        at = arm.end_effector_position(tuple(ref[0])) if fixed and len(ref) else None
+
+        def one(r: np.ndarray, r0: np.ndarray) -> float:
+            if not (np.isfinite(r).all() and np.isfinite(r0).all()):
+                return math.nan
+            p0 = at if at is not None else arm.end_effector_position(tuple(r0))
+            return float(np.linalg.norm(arm.end_effector_position(tuple(r)) - p0))
+
+        d = np.array([one(r, r0) for r, r0 in zip(rows, ref)], dtype=float)
         out: np.ndarray = d.reshape(x.shape[:-1])
         return out
 

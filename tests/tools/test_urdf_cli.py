@@ -124,3 +124,18 @@ def test_setpoint_takes_one_angle_per_joint_of_the_configured_robot(capsys):
             in capsys.readouterr().err)
     assert main(["run", "--config", PANDA, "--hal", "sim://arm", "--controller", "pd",
                  "--setpoint", "0,-0.5,0,-2,0,1.5,0.7", "--duration", "0.05", "--quiet"]) == 0
+
+
+def test_a_tracking_law_follows_a_quintic_on_the_panda(tmp_path, capsys):
+    # the tracking law's regressor and theta^(0) come from Pinocchio; the summary's tracking
+    # error is measured with the Panda's own forward kinematics
+    log = tmp_path / "track.npz"
+    code = main(["run", "--config", PANDA, "--hal", "sim://arm?payload_kg=0", "--controller",
+                 "tracking", "--trajectory", "quintic:T=1,to=0.1,0.2,0.1,-1.5,0.1,1.8,0.7",
+                 "--duration", "1.5", "--quiet", "--log", str(log)])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "tracking error" in out and "summary failed" not in out
+    from rtloop.hal.log import load
+    err = load(log)["tracking_error_mm"]
+    assert np.isfinite(err).all() and err.max() < 50.0
