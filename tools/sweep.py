@@ -38,9 +38,10 @@ from pathlib import Path
 from typing import Any
 
 from rtloop.control.batch import BATCH_REGULATORS
-from rtloop.control.config import Config, load_config
+from rtloop.control.config import Config
 from rtloop.control.sweep import (AXES, GRAMMAR, RANDOM_GRAMMAR, SweepSpec, chunks,
                                   parse_axis, parse_random_axis, run_chunk, scenarios)
+from rtloop.tools.config_args import add_set_argument, load_with_overrides
 from rtloop.tools.numbers import Number, integer
 from rtloop.tools.progress import Progress
 from rtloop.tools.sweep_output import summary, write_outputs
@@ -84,6 +85,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                             + (", 412 mm)" if name == "initial_error_mm" else
                                ", 20 s)" if name == "duration_s" else ")"))
     p.add_argument("--config", help="TOML configuration (default: the paper's arm)")
+    add_set_argument(p)
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output directory")
     p.add_argument("--executor", default="local", metavar="local|tcp://HOST:PORT",
                    help="where the chunks run: local processes (default) or a Dask scheduler")
@@ -165,7 +167,7 @@ def execute(spec: SweepSpec, config: Config, executor: str = "local",
 
 
 def run(args: argparse.Namespace) -> int:
-    config = load_config(args.config)
+    config = load_with_overrides(args)
     spec = spec_from_args(args)
     if args.executor != "local" and not args.executor.startswith("tcp://"):
         raise ValueError(f"--executor {args.executor!r}: expected local or tcp://HOST:PORT "

@@ -104,7 +104,10 @@ def heat_map(path: Path, spec: SweepSpec, config: Config, rows: list[dict[str, A
     title = f"rtloop sweep --controller {spec.controller}"
     bounds = gamma_bound(config, rows)
     if "gamma" in names[:2]:
-        other = names[1] if names[0] == "gamma" else (names[0] if len(names) > 1 else None)
+        if names[0] == "gamma":     # the other axis of the map, if there is one
+            other = names[1] if len(names) > 1 else None
+        else:
+            other = names[0]
         gammas = xs if names[0] == "gamma" else ys
         pos = _positions(gammas)
         others = (ys if names[0] == "gamma" else xs) if other else [0.0]

@@ -103,3 +103,15 @@ def test_two_processes_and_any_chunking_give_the_results_of_one():
     two = execute(spec, CONFIG, processes=2, chunk=2)
     assert one == two and len(one) == 12
     assert all(r["lyapunov_rise_fraction"] is None for r in one)  # V is the APD's
+
+
+@pytest.mark.parametrize("grid", [["--grid", "gamma=0.1,1"], ["--grid", "initial_error_mm=1,10"],
+                                  []])
+def test_one_axis_or_none_gives_the_outputs_too(tmp_path, capsys, grid):
+    # the map has one row (or one cell); the eq. (21) line is drawn on a gamma axis alone
+    assert main(["sweep", "--controller", "apd", *grid, "--duration", "0.5", "--quiet",
+                 "--set", "controller.beta=150", "--out", str(tmp_path)]) == 0
+    rows = json.loads((tmp_path / "sweep.json").read_text())
+    rows = rows["rows"] if isinstance(rows, dict) else rows
+    assert len(rows) == (2 if grid else 1)
+    assert (tmp_path / "sweep.png").stat().st_size > 1000
