@@ -102,9 +102,12 @@ class AgvDevice(DriveDevice):
         rng = sample.range_m
         distance = min(rng, _RANGE_MAX_M) if rng >= 0.0 else None  # NaN: no reading
         tx = self._tx.take
+        cmd_counter, cmd_age = self.drive.command_echo()
+        self.drive.note_sample()
         return [(READING_HEADS_ID, encode_reading_heads(sample.heads, tx(READING_HEADS_ID))),
                 (WHEEL_ODOMETRY_ID, encode_wheel_odometry(wrap_ticks(left), wrap_ticks(right),
-                                                          tx(WHEEL_ODOMETRY_ID))),
+                                                          tx(WHEEL_ODOMETRY_ID), cmd_counter,
+                                                          cmd_age)),
                 (RANGE_SENSOR_ID, encode_range_sensor(distance, tx(RANGE_SENSOR_ID)))]
 
     def shutdown(self, now_s: float) -> list[Frame]:

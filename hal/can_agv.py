@@ -39,6 +39,7 @@ from rtloop.hal.errors import HalConfigError
 from rtloop.hal.records import AgvCommand, AgvMeasurement, AgvShape, AnyCommand
 from rtloop.hal.url_options import Options, ParsedUrl
 from rtloop.hal.wire import (
+    WheelOdometry,
     WHEEL_CMD_ID,
     ControlTarget,
     encode_wheel_command,
@@ -106,12 +107,21 @@ def _never_limited(samples: list[Any]) -> bool:
     return False  # WHEEL_ODOMETRY has no limited bit
 
 
+def agv_command_echo(sample: Any) -> tuple[int, int] | None:
+    """WHEEL_ODOMETRY's CmdCounter and CmdAge (the heads and range frames carry none: they
+    are of the same sample)."""
+    if isinstance(sample, WheelOdometry):
+        return sample.cmd_counter, sample.cmd_age
+    return None
+
+
 AGV_PROFILE = CanProfile(
     device="agv", shape=AGV_SHAPE, control_target=ControlTarget.AGV_DRIVE,
     heartbeat_name="AGV_HEARTBEAT", state_names=STATE_NAMES,
     frames=lambda settings: AGV_FRAMES, command_id=WHEEL_CMD_ID,
     encode_command=encode_agv_command, measurements=agv_measurements,
     sample_fault=_no_sample_fault, drive_limited=_never_limited,
+    command_echo=agv_command_echo,
     paced_watchdog_s=0.05)  # rtloop firmware --plant agv: five periods of 10 ms
 
 

@@ -94,7 +94,7 @@ from rtloop.hal.can_receive import CanCounters, CycleReceiver
 from rtloop.hal.can_settings import GRAMMAR, MAX_WAIT_SHARE, CanSettings, parse_can_url
 from rtloop.hal.clock import Clock
 from rtloop.hal.errors import HalConfigError, HalError, HalStoppedError
-from rtloop.hal.records import AnyCommand, AnyMeasurement, Measurement
+from rtloop.hal.records import AnyCommand, AnyMeasurement
 from rtloop.hal.url_options import ParsedUrl
 from rtloop.hal.wire import (
     CMD_AGE_UNKNOWN,
@@ -326,7 +326,7 @@ class CanBackend(Backend):
             self.stats.drive_torque_limited += 1
         self._sequence += 1
         m = self._build(samples, stamp, self._sequence)
-        if p.command_echo is not None and isinstance(m, Measurement):
+        if p.command_echo is not None:
             m = replace(m, age_s=self._age_s(samples, p.command_echo))
         self._last = m
         return m
@@ -334,13 +334,16 @@ class CanBackend(Backend):
     def _age_s(self, samples: list[Any], echo: CommandEcho) -> float:
         """The oldest sample's age bound (see the module docstring); NaN if unknown."""
         cycle_s = self.settings.drive_cycle_s
-        oldest = 0.0
+        oldest = math.nan
         for sample, arrived in zip(samples, self._rx.arrived_s):
             said = echo(sample)
-            if said is None or said[1] >= CMD_AGE_UNKNOWN:
+            if said is None:            # a frame of the same sample that does not say
+                continue
+            if said[1] >= CMD_AGE_UNKNOWN:
                 return math.nan
             counter, since = said
-            oldest = max(oldest, arrived - self._sent_at[counter] - since * cycle_s)
+            age = arrived - self._sent_at[counter] - since * cycle_s
+            oldest = age if math.isnan(oldest) else max(oldest, age)
         return oldest
 
     # --- configure helpers -------------------------------------------------------------------

@@ -207,7 +207,8 @@ def log_fields(adapter: Adapter, backend: Backend) -> dict[str, Field]:
         fields.update(wheel_angle_rad=((s.n_wheels,), "f8"),
                       wheel_speed_rad_s=((s.n_wheels,), "f8"),
                       heads=((s.n_heads, len(HeadSample._fields)), "i2"),
-                      range_m=((), "f8"), wheel_command_rad_s=((s.n_wheels,), "f8"))
+                      range_m=((), "f8"), wheel_command_rad_s=((s.n_wheels,), "f8"),
+                      sample_age_s=((), "f8"))
     elif s.n_joints:
         fields.update(q_rad=((s.n_joints,), "f8"), qd_rad_s=((s.n_joints,), "f8"),
                       torque_nm=((s.n_joints,), "f8"), sample_age_s=((), "f8"))
@@ -316,10 +317,11 @@ class ControlLoop:
                 c["wheel_speed_rad_s"][i] = m.wheel_speed_rad_s
                 c["heads"][i] = m.heads
                 c["range_m"][i] = math.nan if m.range_m is None else m.range_m
+                c["sample_age_s"][i] = m.age_s
             else:
                 c["wheel_angle_rad"][i] = c["wheel_speed_rad_s"][i] = math.nan
                 c["heads"][i] = 0
-                c["range_m"][i] = math.nan
+                c["range_m"][i] = c["sample_age_s"][i] = math.nan
             c["wheel_command_rad_s"][i] = command.wheel_speed_rad_s
         elif "q_rad" in c:
             if isinstance(m, Measurement):

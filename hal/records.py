@@ -99,6 +99,8 @@ class AgvMeasurement:
         the sensor reported none for this sample. A consumer must not read None as "free".
     fresh: False when the backend has no new sample for this cycle and repeats the last one.
     sequence: the backend's sample counter (advances with every new sample).
+    age_s: how old the sample was when the backend got it, s (as ``Measurement.age_s``); NaN
+        if unknown.
     """
 
     stamp_s: float
@@ -108,6 +110,7 @@ class AgvMeasurement:
     range_m: float | None = None
     fresh: bool = True
     sequence: int = 0
+    age_s: float = math.nan
 
     def __post_init__(self) -> None:
         _check_stamp(self.stamp_s)
@@ -130,7 +133,7 @@ class AgvMeasurement:
     def stale_copy(self) -> AgvMeasurement:
         """This sample repeated for a cycle without a new one (``fresh`` False)."""
         return AgvMeasurement(self.stamp_s, self.wheel_angle_rad, self.wheel_speed_rad_s,
-                              self.heads, self.range_m, False, self.sequence)
+                              self.heads, self.range_m, False, self.sequence, self.age_s)
 
 
 @dataclass(frozen=True, slots=True)

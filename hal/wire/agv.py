@@ -40,7 +40,10 @@ _HEADS = require_signals(FRAMES["READING_HEADS"], (
     "CRC", "Counter",
     *(f"Head{h}{f}" for h in range(1, N_HEADS + 1) for f in _HEAD_FIELDS),
     *(f"Head{h}SyncEdges" for h in range(1, N_HEADS + 1))))
-_ODO = require_signals(FRAMES["WHEEL_ODOMETRY"], ("CRC", "Counter", "LeftTicks", "RightTicks"))
+_ODO = require_signals(FRAMES["WHEEL_ODOMETRY"], ("CRC", "Counter", "LeftTicks", "RightTicks",
+                                                   "CmdCounter", "CmdAge"))
+#: CmdAge of a sample taken 15 or more samples after its command, or before any command
+_AGE_UNKNOWN = 15
 _RANGE = require_signals(FRAMES["RANGE_SENSOR"], ("CRC", "Counter", "Valid", "Distance"))
 _SPEED_SCALE = _WHEEL.signals[3].scale
 _DISTANCE_SCALE = _RANGE.signals[3].scale
@@ -70,11 +73,14 @@ class ReadingHeads:
 
 @dataclass(frozen=True, slots=True)
 class WheelOdometry:
-    """Decoded free-running wheel encoder tick counters (mod 65536) and alive counter."""
+    """Decoded free-running wheel encoder tick counters (mod 65536), alive counter, and the
+    command the sample follows (its counter, and the samples since: 15 = none or 15+)."""
 
     left_ticks: int
     right_ticks: int
     counter: int
+    cmd_counter: int = 0
+    cmd_age: int = _AGE_UNKNOWN
 
 
 @dataclass(frozen=True, slots=True)
@@ -132,21 +138,24 @@ def decode_reading_heads(data: bytes | bytearray) -> ReadingHeads:
     return ReadingHeads(heads, raw[1])
 
 
-def encode_wheel_odometry(left_ticks: int, right_ticks: int, counter: int) -> bytes:
-    """WHEEL_ODOMETRY payload; ticks must already be wrapped to 0..65535 (:func:`wrap_ticks`)."""
+def encode_wheel_odometry(left_ticks: int, right_ticks: int, counter: int,
+                          cmd_counter: int = 0, cmd_age: int = _AGE_UNKNOWN) -> bytes:
+    """WHEEL_ODOMETRY payload; ticks must already be wrapped to 0..65535 (:func:`wrap_ticks`);
+    ``cmd_counter``, ``cmd_age``: the newest fresh WHEEL_CMD and the samples since it came."""
     sigs = _ODO.signals
     for sig, ticks in zip(sigs[2:], (left_ticks, right_ticks)):
         if isinstance(ticks, bool) or not isinstance(ticks, int):
             raise ValueError(f"WHEEL_ODOMETRY.{sig.name} = {ticks!r}: must be an int")
     codec = CODECS["WHEEL_ODOMETRY"]
     return codec.pack([0, raw_counter(_ODO, counter), codec.to_raw(2, left_ticks),
-                       codec.to_raw(3, right_ticks)])
+                       codec.to_raw(3, right_ticks), raw_counter(_ODO, cmd_counter),
+                       min(max(int(cmd_age), 0), _AGE_UNKNOWN)])
 
 
 def decode_wheel_odometry(data: bytes | bytearray) -> WheelOdometry:
     """Tick counters and counter of a WHEEL_ODOMETRY payload (no E2E check)."""
-    _, counter, left, right = CODECS["WHEEL_ODOMETRY"].unpack(data)
-    return WheelOdometry(left, right, counter)
+    _, counter, left, right, cmd_counter, cmd_age = CODECS["WHEEL_ODOMETRY"].unpack(data)
+    return WheelOdometry(left, right, counter, cmd_counter, cmd_age)
 
 
 def encode_range_sensor(distance_m: float | None, counter: int) -> bytes:

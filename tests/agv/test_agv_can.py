@@ -167,3 +167,20 @@ def test_agv_url_defaults_are_the_vehicles() -> None:
     assert (settings.wheel_radius_m, settings.counts_per_rev) == (v.wheel_radius_m,
                                                                   v.encoder_counts_per_rev)
     assert settings.max_delta_counter == 2 and settings.channel == "/dev/pts/9"
+
+
+def test_each_agv_sample_has_its_age(manifest: Path) -> None:
+    # WHEEL_ODOMETRY names the WHEEL_CMD the cycle's sample follows: the host bounds its age
+    from rtloop.hal.clock import SteppedClock
+
+    with agv_virtual(manifest, NodeSettings(period_s=0.01, lockstep=True)) as (url, _):
+        backend = open_backend(url, SteppedClock())
+        assert isinstance(backend, CanAgvBackend)
+        with backend:
+            backend.activate()
+            ages = []
+            for _ in range(20):
+                m = backend.read()
+                ages.append(m.age_s)
+                backend.write(AgvCommand((1.0, 1.0)))
+    assert all(0.0 <= a < 0.5 for a in ages[2:]), ages   # lockstep: one round trip each

@@ -105,11 +105,11 @@ def test_agv_bus_has_the_agv_frames_only() -> None:
 
 def test_agv_bus_figures() -> None:
     load = bus_load(AGV_BUS)
-    # 1 kHz: WHEEL_CMD 115 + READING_HEADS 135 + WHEEL_ODOMETRY 115 + RANGE_SENSOR 95 bits;
+    # 1 kHz: WHEEL_CMD 115 + READING_HEADS 135 + WHEEL_ODOMETRY 125 + RANGE_SENSOR 95 bits;
     # 10 Hz heartbeats 2 * 105; events 2 * 105 bits at 100 Hz
-    assert [frame_bits(n) for n in (6, 8, 4)] == [115, 135, 95]
-    assert load.average_fraction == pytest.approx((460_000 + 2_100 + 21_000) / 1e6)
-    assert load.worst_slot_fraction == pytest.approx((460 + 105 + 210) / 1000)
+    assert [frame_bits(n) for n in (6, 8, 7, 4)] == [115, 135, 125, 95]
+    assert load.average_fraction == pytest.approx((470_000 + 2_100 + 21_000) / 1e6)
+    assert load.worst_slot_fraction == pytest.approx((470 + 105 + 210) / 1000)
 
 
 def test_phase_offsets_decide_the_worst_slot() -> None:
