@@ -1,9 +1,11 @@
 """The C wire (firmware_c/src/rtloop_frames.c) is byte-exact with hal/wire.
 
 Every DBC frame's bytes (CRC included) for random valid raw values, decoding of any bytes,
-the CRC for any payload and data ID, the E2E receiver's verdicts on random frame streams,
-the typed drive frames against the Python typed codecs, and the unit conversions against
-the same integer formula and against the float paths (within the rounding).
+the CRC for any payload and data ID (with and without a session), the E2E receiver's
+verdicts on random frame streams of a session-bound command (other sessions' commands
+included), the typed drive frames against the Python typed codecs (sessions, SessionTag,
+CmdCounter and CmdAge), and the unit conversions against the same integer formula and
+against the float paths (within the rounding).
 """
 
 from __future__ import annotations
@@ -20,7 +22,8 @@ from rtloop.control.fixed.export import wire_conversions
 from rtloop.control.fixed.qformat import INT32_MAX, INT32_MIN
 from rtloop.hal.wire import arm
 from rtloop.hal.wire.codec import CODECS
-from rtloop.hal.wire.e2e import E2EReceiver, E2EStatus, e2e_crc
+from rtloop.hal.wire import system
+from rtloop.hal.wire.e2e import E2EReceiver, E2EStatus, e2e_crc, seal_session
 from rtloop.hal.wire.layout import FRAMES, FrameSpec
 from rtloop.tools.fixedpoint import wire_units
 from tests.control.fixed.fixed_strategies import DERIVATION
@@ -86,9 +89,10 @@ def test_any_bytes_decode_as_in_python(clib: ctypes.CDLL, case: Any) -> None:
 
 def test_out_of_range_values_and_bad_lengths_are_errors(clib: ctypes.CDLL) -> None:
     i = next(k for k, s in enumerate(SPECS) if s.name == "CONTROL")
-    assert c_pack(clib, i, [0, 0, 0, 5])[0] == -3          # Request 5 > ControlRequest max 4
-    assert c_pack(clib, i, [0, 16, 0, 0])[0] == -3         # Counter 16
-    assert c_pack(clib, len(SPECS), [0, 0, 0, 0])[0] == -1  # no such frame
+    assert c_pack(clib, i, [0, 0, 0, 5, 0])[0] == -3       # Request 5 > ControlRequest max 4
+    assert c_pack(clib, i, [0, 16, 0, 0, 0])[0] == -3      # Counter 16
+    assert c_pack(clib, i, [0, 0, 0, 0, 65536])[0] == -3   # Session above 16 bits
+    assert c_pack(clib, len(SPECS), [0] * 8)[0] == -1      # no such frame
     assert c_unpack(clib, i, b"\0\0")[0] == -2
 
 
@@ -97,6 +101,15 @@ def test_out_of_range_values_and_bad_lengths_are_errors(clib: ctypes.CDLL) -> No
 def test_crc(clib: ctypes.CDLL, data: bytes, data_id: int) -> None:
     assert clib.rtloop_e2e_crc((U8 * len(data))(*data), len(data), data_id) == \
         e2e_crc(data, data_id)
+
+
+@CASES
+@given(st.binary(min_size=2, max_size=8), st.integers(0, 255), st.integers(0, 0xFFFF))
+def test_session_crc(clib: ctypes.CDLL, data: bytes, data_id: int, session: int) -> None:
+    fn = clib.rtloop_e2e_crc_session
+    fn.restype, fn.argtypes = U8, [ctypes.POINTER(U8), ctypes.c_uint, ctypes.c_uint16, U8]
+    assert fn((U8 * len(data))(*data), len(data), session, data_id) == \
+        e2e_crc(data, data_id, session)
 
 
 @CASES
@@ -109,6 +122,7 @@ _STATUS = [E2EStatus.INITIAL, E2EStatus.OK, E2EStatus.OK_SOME_LOST, E2EStatus.RE
            E2EStatus.WRONG_SEQUENCE, E2EStatus.ERROR, E2EStatus.NO_NEW_DATA]
 _events = st.lists(st.one_of(
     st.tuples(st.just("frame"), st.integers(0, 15)),   # a valid frame with this counter
+    st.tuples(st.just("foreign"), st.integers(0, 15)),  # valid, but of another session
     st.tuples(st.just("corrupt"), st.integers(0, 15)),
     st.tuples(st.just("short"), st.just(0)),
     st.tuples(st.just("none"), st.just(0)),
@@ -120,15 +134,21 @@ _events = st.lists(st.one_of(
 def test_the_e2e_receiver_gives_the_python_verdicts(clib: ctypes.CDLL, events: Any,
                                                     max_delta: int) -> None:
     index = next(k for k, s in enumerate(SPECS) if s.name == "TORQUE_CMD")
+    session = 0xA5C3
     py = E2EReceiver.for_frame("TORQUE_CMD", max_delta)
+    py.session = session
     rx = ctypes.create_string_buffer(64)
     assert clib.rtloop_e2e_init(rx, index, max_delta) == 0
+    bind = clib.rtloop_e2e_bind_session
+    bind.restype, bind.argtypes = ctypes.c_int, [ctypes.c_void_p, ctypes.c_uint16]
+    assert bind(rx, session) == 0
     for kind, counter in events:
         if kind == "reset":
             py.reset()
             clib.rtloop_e2e_reset(rx)
             continue
-        data: bytes | None = arm.encode_torque_command((1.0, -2.0, 0.5), counter)
+        data: bytes | None = arm.encode_torque_command(
+            (1.0, -2.0, 0.5), counter, session ^ 0x0100 if kind == "foreign" else session)
         if kind == "corrupt":
             assert data is not None
             data = data[:3] + bytes([data[3] ^ 0x10]) + data[4:]
@@ -149,90 +169,115 @@ def test_the_e2e_receiver_gives_the_python_verdicts(clib: ctypes.CDLL, events: A
 
 
 class TorqueCmd(ctypes.Structure):
-    _fields_ = [("torque", ctypes.c_int16 * 3), ("counter", ctypes.c_uint8)]
+    _fields_ = [("torque", ctypes.c_int16 * 3), ("counter", ctypes.c_uint8),
+                ("session_tag", ctypes.c_uint8)]
 
 
 class JointState(ctypes.Structure):
     _fields_ = [("position", ctypes.c_int32), ("velocity", ctypes.c_int16),
-                ("flags", ctypes.c_uint8), ("counter", ctypes.c_uint8)]
+                ("flags", ctypes.c_uint8), ("counter", ctypes.c_uint8),
+                ("cmd_counter", ctypes.c_uint8), ("cmd_age", ctypes.c_uint8)]
 
 
 @pytest.fixture(scope="module")
 def typed(clib: ctypes.CDLL) -> ctypes.CDLL:
-    P, U = ctypes.POINTER, ctypes.c_uint
+    P, U, U16 = ctypes.POINTER, ctypes.c_uint, ctypes.c_uint16
     for name, args in {
-        "rtloop_encode_torque_cmd": [P(U8), P(TorqueCmd)],
+        "rtloop_encode_torque_cmd": [P(U8), P(TorqueCmd), U16],
         "rtloop_decode_torque_cmd": [P(U8), U, P(TorqueCmd)],
         "rtloop_encode_joint_state": [P(U8), U, P(JointState)],
         "rtloop_decode_joint_state": [P(U8), U, U, P(JointState)],
-        "rtloop_encode_control": [P(U8), U8, U8, U8],
-        "rtloop_decode_control": [P(U8), U, P(U8), P(U8), P(U8)],
-        "rtloop_encode_heartbeat": [P(U8), U, U8, U8],
-        "rtloop_decode_heartbeat": [P(U8), U, U, P(U8), P(U8)],
-        "rtloop_encode_fault": [P(U8), U8, U8, U8, U8],
+        "rtloop_encode_control": [P(U8), U8, U8, U8, U16],
+        "rtloop_decode_control": [P(U8), U, P(U8), P(U8), P(U8), P(U16)],
+        "rtloop_encode_heartbeat": [P(U8), U, U8, U8, U16],
+        "rtloop_decode_heartbeat": [P(U8), U, U, P(U8), P(U8), P(U16)],
+        "rtloop_encode_fault": [P(U8), U8, U8, U8, U8, U16],
+        "rtloop_e2e_seal_session": [P(U8), U, U16],
     }.items():
         getattr(clib, name).argtypes, getattr(clib, name).restype = args, ctypes.c_int
     return clib
 
 
 _i16 = st.integers(-32768, 32767)
+_session = st.integers(1, 0xFFFF)
 
 
 @CASES
-@given(st.tuples(_i16, _i16, _i16), st.integers(0, 15))
-def test_torque_command(typed: ctypes.CDLL, raw: tuple[int, int, int], counter: int) -> None:
+@given(st.tuples(_i16, _i16, _i16), st.integers(0, 15), _session)
+def test_torque_command(typed: ctypes.CDLL, raw: tuple[int, int, int], counter: int,
+                        session: int) -> None:
     out = (U8 * 8)()
-    assert typed.rtloop_encode_torque_cmd(out, ctypes.byref(TorqueCmd(raw, counter))) == 8
+    assert typed.rtloop_encode_torque_cmd(out, ctypes.byref(TorqueCmd(raw, counter)),
+                                          session) == 8
     data = bytes(out)
-    assert data == arm.encode_torque_command([r / 10 for r in raw], counter)
+    assert data == arm.encode_torque_command([r / 10 for r in raw], counter, session)
     back = TorqueCmd()
     assert typed.rtloop_decode_torque_cmd(out, 8, ctypes.byref(back)) == 0
-    assert (tuple(back.torque), back.counter) == (raw, counter)
+    assert (tuple(back.torque), back.counter, back.session_tag) == (raw, counter,
+                                                                    session & 15)
     py = arm.decode_torque_command(data)
     assert py.torques_nm == pytest.approx([r / 10 for r in raw]) and py.counter == counter
+    # the generic pack then the seal is the same frame; session 0 (none) is refused
+    index = next(k for k, s in enumerate(SPECS) if s.name == "TORQUE_CMD")
+    packed = (U8 * 8)(*CODECS["TORQUE_CMD"].pack([0, counter, 0, *raw]))
+    assert typed.rtloop_e2e_seal_session(packed, index, session) == 8
+    assert bytes(packed) == data == seal_session(bytes(packed), SPECS[index], session)
+    assert typed.rtloop_encode_torque_cmd(out, ctypes.byref(TorqueCmd(raw, counter)), 0) < 0
+    control = next(k for k, s in enumerate(SPECS) if s.name == "CONTROL")
+    assert typed.rtloop_e2e_seal_session(packed, control, session) < 0
 
 
 @CASES
 @given(st.integers(1, 3), st.integers(-(1 << 23), (1 << 23) - 1), _i16, st.integers(0, 7),
-       st.integers(0, 15))
+       st.integers(0, 15), st.integers(0, 15), st.integers(0, 15))
 def test_joint_state(typed: ctypes.CDLL, joint: int, position: int, velocity: int,
-                     flags: int, counter: int) -> None:
-    out = (U8 * 7)()
-    state = JointState(position, velocity, flags, counter)
-    assert typed.rtloop_encode_joint_state(out, joint, ctypes.byref(state)) == 7
+                     flags: int, counter: int, cmd_counter: int, cmd_age: int) -> None:
+    out = (U8 * 8)()
+    state = JointState(position, velocity, flags, counter, cmd_counter, cmd_age)
+    assert typed.rtloop_encode_joint_state(out, joint, ctypes.byref(state)) == 8
     data = bytes(out)
     assert data == arm.encode_joint_state(
         joint, position * math.tau / arm.ENCODER_COUNTS_PER_REV, velocity / 1000, counter,
-        torque_enabled=bool(flags & 1), torque_limited=bool(flags & 2), fault=bool(flags & 4))
+        torque_enabled=bool(flags & 1), torque_limited=bool(flags & 2), fault=bool(flags & 4),
+        cmd_counter=cmd_counter, cmd_age=cmd_age)
     back = JointState()
-    assert typed.rtloop_decode_joint_state(out, 7, joint, ctypes.byref(back)) == 0
-    assert (back.position, back.velocity, back.flags, back.counter) == (position, velocity,
-                                                                        flags, counter)
+    assert typed.rtloop_decode_joint_state(out, 8, joint, ctypes.byref(back)) == 0
+    assert (back.position, back.velocity, back.flags, back.counter, back.cmd_counter,
+            back.cmd_age) == (position, velocity, flags, counter, cmd_counter, cmd_age)
+    py = arm.decode_joint_state(data, joint)
+    assert (py.cmd_counter, py.cmd_age) == (cmd_counter, cmd_age)
     assert typed.rtloop_encode_joint_state(out, 4, ctypes.byref(state)) < 0
+    state.cmd_age = 16                                   # CmdAge is 4 bits
+    assert typed.rtloop_encode_joint_state(out, joint, ctypes.byref(state)) == -3
 
 
 @CASES
 @given(st.integers(0, 2), st.integers(0, 4), st.integers(0, 15),
        st.sampled_from(["ARM_HEARTBEAT", "HOST_HEARTBEAT", "AGV_HEARTBEAT"]),
-       st.integers(0, 5), st.integers(0, 1), st.integers(0, 7), st.integers(0, 11))
+       st.integers(0, 5), st.integers(0, 1), st.integers(0, 7), st.integers(0, 13),
+       st.integers(0, 0xFFFF))
 def test_control_heartbeat_and_fault(typed: ctypes.CDLL, target: int, request: int,
                                      counter: int, hb: str, state: int, active: int,
-                                     channel: int, code: int) -> None:
-    out = (U8 * 3)()
-    assert typed.rtloop_encode_control(out, target, request, counter) == 3
-    assert bytes(out) == CODECS["CONTROL"].pack([0, counter, target, request])
-    t, r, c = U8(), U8(), U8()
-    assert typed.rtloop_decode_control(out, 3, ctypes.byref(t), ctypes.byref(r),
-                                       ctypes.byref(c)) == 0
-    assert (t.value, r.value, c.value) == (target, request, counter)
+                                     channel: int, code: int, session: int) -> None:
+    out = (U8 * 5)()
+    assert typed.rtloop_encode_control(out, target, request, counter, session) == 5
+    assert bytes(out) == system.encode_control(system.ControlRequest(request),
+                                               system.ControlTarget(target), counter, session)
+    t, r, c, ss = U8(), U8(), U8(), ctypes.c_uint16()
+    assert typed.rtloop_decode_control(out, 5, ctypes.byref(t), ctypes.byref(r),
+                                       ctypes.byref(c), ctypes.byref(ss)) == 0
+    assert (t.value, r.value, c.value, ss.value) == (target, request, counter, session)
     index = next(k for k, s in enumerate(SPECS) if s.name == hb)
-    assert typed.rtloop_encode_heartbeat(out, index, state, counter) == 3
-    assert bytes(out) == CODECS[hb].pack([0, counter, state])
+    assert typed.rtloop_encode_heartbeat(out, index, state, counter, session) == 5
+    node = hb.removesuffix("_HEARTBEAT").replace("ARM", "ARM_DRIVE").replace("AGV", "AGV_DRIVE")
+    assert bytes(out) == system.encode_heartbeat(node, system.NodeState(state), counter, session)
     s, c = U8(), U8()
-    assert typed.rtloop_decode_heartbeat(out, 3, index, ctypes.byref(s), ctypes.byref(c)) == 0
-    assert (s.value, c.value) == (state, counter)
-    assert typed.rtloop_encode_fault(out, active, channel, code, counter) == 3
-    assert bytes(out) == CODECS["ARM_FAULT"].pack([0, counter, active, channel, code])
+    assert typed.rtloop_decode_heartbeat(out, 5, index, ctypes.byref(s), ctypes.byref(c),
+                                         ctypes.byref(ss)) == 0
+    assert (s.value, c.value, ss.value) == (state, counter, session)
+    assert typed.rtloop_encode_fault(out, active, channel, code, counter, session) == 5
+    assert bytes(out) == system.encode_fault("ARM_DRIVE", system.FaultCode(code), bool(active),
+                                             channel, counter, session)
 
 
 CONV = wire_conversions(DERIVATION, wire_units())
