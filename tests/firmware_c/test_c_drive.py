@@ -353,6 +353,23 @@ def test_a_second_host_cannot_command_an_armed_drive(lib: ctypes.CDLL) -> None:
     assert pair.state is S.IDLE and pair.drive.counts.commands_foreign == 10
 
 
+def test_the_foreign_score_starts_again_at_each_arm(lib: ctypes.CDLL) -> None:
+    pair = Pair(lib, Limits(error_limit=4))
+    host, other = Host(pair), Host(pair)
+    pair.tick(0)
+    for k in range(2):
+        pair.frame(k * MS, host.control(R.ARM))
+        for _ in range(3):                           # one short of the limit, each session
+            pair.frame(k * MS, other.torque(session=pair.session ^ 0x0009))
+        assert pair.state is S.ARMED
+        pair.frame(k * MS, host.control(R.DISABLE))
+    pair.frame(2 * MS, host.control(R.ARM))
+    for _ in range(4):
+        pair.frame(2 * MS, other.torque(session=pair.session ^ 0x0009))
+    assert pair.drive.fault == (FaultCode.SESSION_ERROR, 0)
+    assert pair.drive.counts.commands_foreign == 10
+
+
 def test_host_heartbeat_lost_and_only_the_armed_sessions_count(lib: ctypes.CDLL) -> None:
     pair, host = active(lib, host_heartbeat_us=50 * MS, watchdog_us=1_000_000)
     other = Host(pair)
@@ -583,3 +600,42 @@ def test_the_random_scripts_reach_every_state() -> None:
     if not STATES_SEEN:
         pytest.skip("the random-script test did not run in this session")
     assert STATES_SEEN == set(NodeState)
+
+
+# -- firmware_sim/drive.py defects found by the comparison (reported; the C follows the
+# Python until it changes, so these fail today in Python and are marked strict xfail: when
+# drive.py is fixed they pass, and the marker and the C twin's line go) ------------------
+@pytest.mark.xfail(strict=True, reason="drive.py: the E2E scores outlive the fault they "
+                   "latched, so after CLEAR_FAULT one bad command latches FAULT in IDLE "
+                   "(fix: call _check_scores only when active)")
+def test_a_cleared_e2e_fault_does_not_return_in_idle(lib: ctypes.CDLL) -> None:
+    pair, host = active(lib, error_limit=2)
+    for k in range(2):
+        pair.frame(k, _bad_crc(host))
+    pair.frame(10, host.control(R.CLEAR_FAULT))
+    pair.frame(20, _bad_crc(host))
+    assert pair.state is S.IDLE
+
+
+@pytest.mark.xfail(strict=True, raises=ValueError, reason="drive.py: a CRC-valid host "
+                   "heartbeat with an undefined State raises out of on_frame while ARMED "
+                   "(decode_heartbeat validates the state; fix: read only its Session)")
+def test_a_host_heartbeat_with_an_undefined_state_is_harmless(lib: ctypes.CDLL) -> None:
+    pair = Pair(lib)
+    host = Host(pair)
+    pair.tick(0)
+    pair.frame(0, host.control(R.ARM))
+    body = bytearray(host.heartbeat()[1])
+    body[2] = 9
+    body[0] = e2e_crc(body, frame_spec("HOST_HEARTBEAT").data_ids[body[1] & 15])
+    pair.frame(MS, (0x780, bytes(body)))
+    assert pair.state is S.ARMED
+
+
+@pytest.mark.xfail(strict=True, reason="drive.py: the full-scale command 32767 * 0.1 N m "
+                   "is above the float TORQUE_MAX_NM 3276.7, so an unlimited joint reports "
+                   "it clamped (fix: ARM_PROFILE's output_max = raw_max * scale)")
+def test_a_full_scale_command_is_not_limited_without_a_limit(lib: ctypes.CDLL) -> None:
+    pair, host = active(lib)
+    pair.frame(0, host.torque((WIRE_MAX, 0, 0)))
+    assert pair.drive.counts.outputs_limited == 0
