@@ -58,11 +58,11 @@ from dataclasses import dataclass, field
 
 from rtloop.firmware_sim.device import Frame, TxCounters
 from rtloop.hal.wire import (
+    CODECS,
     CONTROL_ID,
     FRESH,
     CMD_AGE_UNKNOWN,
     HOST_HEARTBEAT_ID,
-    TORQUE_MAX_NM,
     ControlRequest,
     ControlTarget,
     E2EReceiver,
@@ -70,7 +70,6 @@ from rtloop.hal.wire import (
     FaultCode,
     NodeState,
     decode_control,
-    decode_heartbeat,
     decode_torque_command,
     decode_wheel_command,
     encode_fault,
@@ -82,6 +81,9 @@ from rtloop.hal.wire import (
 N_JOINTS = 3
 N_WHEELS = 2
 _HB = frame_spec("ARM_HEARTBEAT")
+#: where the host heartbeat's Session is (only it is read: an undefined State is harmless)
+_HB_SESSION = frame_spec("HOST_HEARTBEAT").index("Session")
+_TORQUE = frame_spec("TORQUE_CMD").signal("Torque1")
 _FAULT = frame_spec("ARM_FAULT")
 LATCHED = frozenset({NodeState.FAULT, NodeState.ESTOP})
 MAX_EVENTS = 10_000
@@ -224,7 +226,8 @@ def _wheel_speeds(data: bytes) -> tuple[float, ...]:
 
 ARM_PROFILE = DriveProfile("ARM_DRIVE", "TORQUE_CMD",
                            lambda data: decode_torque_command(data).torques_nm, N_JOINTS,
-                           TORQUE_MAX_NM, "torque_limit_nm", "N m")
+                           _TORQUE.raw_max * _TORQUE.scale,   # as decoded: 32767 * 0.1
+                           "torque_limit_nm", "N m")
 AGV_PROFILE = DriveProfile("AGV_DRIVE", "WHEEL_CMD", _wheel_speeds, N_WHEELS,
                            frame_spec("WHEEL_CMD").signal("LeftSpeed").maximum,
                            "speed_limit_m_s", "m/s")
@@ -350,7 +353,7 @@ class DriveUnit:
         elif arbitration_id == HOST_HEARTBEAT_ID:
             if self._hb_rx.check(data) in FRESH and (
                     self.state not in (NodeState.ARMED, NodeState.ACTIVE)
-                    or decode_heartbeat(data, "HOST").session == self.session):
+                    or CODECS["HOST_HEARTBEAT"].unpack(data)[_HB_SESSION] == self.session):
                 self.counts.host_heartbeats += 1
                 self._host_seen_s = now_s
         return False
@@ -389,7 +392,8 @@ class DriveUnit:
                 else:
                     c.commands_wrong_sequence += 1
                 self._seq_score += active
-            self._check_scores(now_s)
+            if active:          # a score a cleared fault left behind must not latch in IDLE
+                self._check_scores(now_s)
             return False
         c.commands_fresh += 1
         self._cmd_counter = data[1] & 0x0F

@@ -167,10 +167,9 @@ static int on_command_(rtloop_drive *d, const uint8_t *data, uint8_t length, uin
             else ++c->commands_wrong_sequence;
             d->seq_score += active;
         }
-        /* as drive.py today, also outside ACTIVE: a score left at the limit by a cleared
-         * fault latches again on the next bad command in IDLE (reported; the fix is to
-         * check only `if (active)`, in both, see test_c_drive.py's xfail) */
-        check_scores_(d, now);
+        /* only while ACTIVE: a score a cleared fault left at the limit must not latch
+         * again in IDLE (the scores restart at ENABLE) */
+        if (active) check_scores_(d, now);
         return 0;
     }
     ++c->commands_fresh;

@@ -525,7 +525,7 @@ def test_bad_settings_are_refused_naming_the_field(lib: ctypes.CDLL) -> None:
 
 # -- a random bus: any mix of the events above, both drives must agree on all of it -------
 _EVENTS = st.lists(st.one_of(
-    st.tuples(st.just("torque"), st.tuples(*[st.integers(-32768, 32766)] * 3)),
+    st.tuples(st.just("torque"), st.tuples(*[st.integers(-32768, 32767)] * 3)),
     st.tuples(st.sampled_from(["repeat", "crc", "jump", "short", "foreign", "heartbeat",
                                "foreign_heartbeat", "tick", "sample", "actuate", "shutdown",
                                "engage", "engage", "engage"]),
@@ -602,12 +602,7 @@ def test_the_random_scripts_reach_every_state() -> None:
     assert STATES_SEEN == set(NodeState)
 
 
-# -- firmware_sim/drive.py defects found by the comparison (reported; the C follows the
-# Python until it changes, so these fail today in Python and are marked strict xfail: when
-# drive.py is fixed they pass, and the marker and the C twin's line go) ------------------
-@pytest.mark.xfail(strict=True, reason="drive.py: the E2E scores outlive the fault they "
-                   "latched, so after CLEAR_FAULT one bad command latches FAULT in IDLE "
-                   "(fix: call _check_scores only when active)")
+# -- three drive.py defects the comparison found, fixed in both (regression tests) --------
 def test_a_cleared_e2e_fault_does_not_return_in_idle(lib: ctypes.CDLL) -> None:
     pair, host = active(lib, error_limit=2)
     for k in range(2):
@@ -617,9 +612,6 @@ def test_a_cleared_e2e_fault_does_not_return_in_idle(lib: ctypes.CDLL) -> None:
     assert pair.state is S.IDLE
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError, reason="drive.py: a CRC-valid host "
-                   "heartbeat with an undefined State raises out of on_frame while ARMED "
-                   "(decode_heartbeat validates the state; fix: read only its Session)")
 def test_a_host_heartbeat_with_an_undefined_state_is_harmless(lib: ctypes.CDLL) -> None:
     pair = Pair(lib)
     host = Host(pair)
@@ -632,9 +624,6 @@ def test_a_host_heartbeat_with_an_undefined_state_is_harmless(lib: ctypes.CDLL) 
     assert pair.state is S.ARMED
 
 
-@pytest.mark.xfail(strict=True, reason="drive.py: the full-scale command 32767 * 0.1 N m "
-                   "is above the float TORQUE_MAX_NM 3276.7, so an unlimited joint reports "
-                   "it clamped (fix: ARM_PROFILE's output_max = raw_max * scale)")
 def test_a_full_scale_command_is_not_limited_without_a_limit(lib: ctypes.CDLL) -> None:
     pair, host = active(lib)
     pair.frame(0, host.torque((WIRE_MAX, 0, 0)))
