@@ -164,9 +164,13 @@ def test_sigterm_to_the_host_mid_mission_is_rc_143_with_result(manifest: Path,
 @pytest.mark.parametrize("sig, code, name", [(signal.SIGTERM, 143, "SIGTERM"),
                                              (signal.SIGINT, 130, "SIGINT")])
 def test_a_signal_to_the_in_process_mission_keeps_its_result(
-        manifest: Path, tmp_path: Path, sig: signal.Signals, code: int, name: str) -> None:
-    proc = subprocess.Popen([*CLI, "agv", "drive", "--track", str(manifest), "--destination-m",
-                             "11", "--out", str(tmp_path / "o")], stdout=subprocess.PIPE,
+        tmp_path: Path, sig: signal.Signals, code: int, name: str) -> None:
+    # a 120 m path: the unpaced in-process mission runs for seconds, so the signal sent at
+    # FOLLOW lands mid-mission (on the 12 m track it could arrive before a mission of 0.4 s)
+    long = tmp_path / "long.json"
+    write_manifest(build_track([120.0], 0.01), long)
+    proc = subprocess.Popen([*CLI, "agv", "drive", "--track", str(long), "--destination-m",
+                             "110", "--out", str(tmp_path / "o")], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=ENV)
     out, err = Lines(proc.stdout), Lines(proc.stderr)
     out.wait_for("FOLLOW")
