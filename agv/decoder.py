@@ -78,6 +78,10 @@ class DecoderStatus(NamedTuple):
     span: int
 
 
+#: the states the per-edge path compares with, as module constants (an enum member read
+#: through its class costs four times a global's on Python 3.11)
+_TENTATIVE, _LOCKED = DecoderState.TENTATIVE, DecoderState.LOCKED
+
 #: DecoderStatus((state, position, edges, span)) without the NamedTuple's Python-level
 #: __new__ (half the cost; the decoder builds one per edge)
 _status = functools.partial(tuple.__new__, DecoderStatus)
@@ -183,45 +187,67 @@ class SerialDecoder:
     def clock_bit(self, bit: int, direction: int) -> DecoderStatus:
         """One sync edge crossed moving ``direction`` (+1/-1) that latched code ``bit``."""
         # Runs once per edge: the register fields are read once into locals, and the
-        # common case (a new bit continuing a full register) takes no detour.
+        # common case (a new bit whose window continues the fix) is decided here, without
+        # the detour through _check_window (same results); _publish is the one exit.
         if bit != 0 and bit != 1:
             check_level("bit", bit)
         if direction != 1 and direction != -1:
             check_direction(direction)
         self._edges += 1
-        prev = self._prev_dir
+        prev, cur = self._prev_dir, self._cur
         if direction == prev or prev == 0:
-            self._cur += direction
+            cur += direction
+            self._cur = cur
         self._prev_dir = direction
-        cur, n, length = self._cur, self.n, self._len
+        length = self._len
         if length == 0:
             self._new_bits += 1
             self._bits, self._len, self._vlo = bit, 1, cur
             if self._state is DecoderState.NO_FIX:
                 self._state = DecoderState.ACQUIRING
             return self._publish()
-        rel = cur - self._vlo
+        vlo = self._vlo
+        rel = cur - vlo
         if 0 <= rel < length:  # re-read of a cell still in the register
             if (self._bits >> rel) & 1 != bit:
                 self._bit_errors += 1
                 self._fail(bit)
             return self._publish()
         self._new_bits += 1
+        n = self.n
         if rel == length:  # new bit at the high end
             bits = self._bits | bit << rel
             if length == n:
                 bits >>= 1
-                self._vlo += 1
+                vlo += 1
             else:
                 length += 1
         else:  # rel == -1: new bit at the low end
             bits = (self._bits << 1 | bit) & self._mask
-            self._vlo -= 1
+            vlo -= 1
             if length < n:
                 length += 1
-        self._bits, self._len = bits, length
-        if length == n:
-            self._check_window(bit)
+        self._bits, self._len, self._vlo = bits, length, vlo
+        if length != n:
+            return self._publish()
+        offset = self._offset
+        cell = self._lut[bits]
+        if offset is None or cell < 0 or cell - vlo != offset:
+            self._check_window(bit)  # a first fix, a break, or an offset across the wrap
+            return self._publish()
+        # the window decodes to the current offset: extend the span, lock when it is long
+        vhi = vlo + n - 1
+        lo, hi = self._span_lo, self._span_hi
+        if vlo < lo:
+            self._span_lo = lo = vlo
+        if vhi > hi:
+            self._span_hi = hi = vhi
+        state = self._state
+        if state is _TENTATIVE and hi - lo + 1 >= self._lock_span:
+            self._state = state = _LOCKED
+            self._locks += 1
+            if self._locks > 1:
+                self._relocks += 1
         return self._publish()
 
     def _check_window(self, bit: int) -> None:
