@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+from math import cos
 from collections.abc import Callable
 from typing import TYPE_CHECKING, NamedTuple, Protocol
 
@@ -155,7 +156,10 @@ class PayloadAdaptivePD(AdaptivePD):
         if len(self.setpoint_rad) != 3:
             raise ValueError(f"setpoint_rad has {len(self.setpoint_rad)} entries: the arm of "
                              "Section VI has 3 joints")
-        self.gravity_split = arm.gravity_split
+        # e_A(q) = (0, a1 c2 + a2 c23, a2 c23) and e_B(q) likewise (eq. 36, as
+        # Tomei3.gravity_split): joint 1 turns about the vertical and carries no gravity
+        self.known_coefficients = arm.params.b_0kg          # (a1, a2), N m
+        self.payload_coefficients = arm.params.b_slope_per_kg  # (b1, b2), N m/kg
         self.payload_estimate_kg = lambda s: s.parameter_estimate[0]
 
     def step(self, state: APDState, m: JointMeasurement,
@@ -164,12 +168,15 @@ class PayloadAdaptivePD(AdaptivePD):
         v1, v2, v3 = m.velocity_rad_s
         r1, r2, r3 = self.setpoint_rad
         e1, e2, e3 = q1 - r1, q2 - r2, q3 - r3
-        (a1, a2, a3), (b1, b2, b3) = self.gravity_split(m.position_rad)  # e_A(q), e_B(q)
+        (a1, a2), (b1, b2) = self.known_coefficients, self.payload_coefficients
+        c2, c23 = cos(q2), cos(q2 + q3)
+        ea2, ea3 = a1 * c2 + a2 * c23, a2 * c23  # e_A(q), joints 2 and 3
+        eb2, eb3 = b1 * c2 + b2 * c23, b2 * c23  # e_B(q), joints 2 and 3
         (kp1, kp2, kp3), (kd1, kd2, kd3) = self.kp, self.kd
         m_hat = state.parameter_estimate[0]
-        u = (b1 * m_hat - kp1 * e1 - kd1 * v1 + a1, b2 * m_hat - kp2 * e2 - kd2 * v2 + a2,
-             b3 * m_hat - kp3 * e3 - kd3 * v3 + a3)
+        u = (-kp1 * e1 - kd1 * v1, eb2 * m_hat - kp2 * e2 - kd2 * v2 + ea2,
+             eb3 * m_hat - kp3 * e3 - kd3 * v3 + ea3)
         scale = 2.0 / (1.0 + 2.0 * (e1 * e1 + e2 * e2 + e3 * e3))
         g = self.gamma
-        rate = b1 * (g * v1 + scale * e1) + b2 * (g * v2 + scale * e2) + b3 * (g * v3 + scale * e3)
+        rate = eb2 * (g * v2 + scale * e2) + eb3 * (g * v3 + scale * e3)
         return self.limiter(u), _new_state(((m_hat - self.beta * dt * rate,),))

@@ -176,7 +176,8 @@ def _make_acceleration3(theta: Vector, friction: Vector) -> Acceleration3:
     B11 alone and the 2 x 2 block of joints 2-3 by Cramer's rule. The parameters are
     bound as closure constants and the vectors passed as nine floats: this runs four times
     per RK4 step, and building and indexing tuples cost as much as the formulas
-    (bench/bench_speed.py).
+    (bench/bench_speed.py). The viscous friction F qd is a torque: with any, it is taken
+    from u before the same formulas; without (the paper's arm), those are all there is.
     """
     a1, a2, a3, a4, a5, a6, a7, a8, b1, b2 = theta
     f1, f2, f3 = friction
@@ -191,17 +192,25 @@ def _make_acceleration3(theta: Vector, friction: Vector) -> Acceleration3:
         d3_22 = -a4 * s3
         d3_23 = -a7 * s3
         b2c23 = b2 * c23
-        r1 = u1 - qd1 * (d2_11 * qd2 + d3_11 * qd3) - f1 * qd1
+        r1 = u1 - qd1 * (d2_11 * qd2 + d3_11 * qd3)
         r2 = (u2 - qd3 * (d3_22 * qd2 + d3_23 * qd3) + 0.5 * d2_11 * qd1 * qd1
-              - b1 * c2 - b2c23 - f2 * qd2)
-        r3 = u3 + 0.5 * (d3_11 * qd1 * qd1 + d3_22 * qd2 * qd2) - b2c23 - f3 * qd3
+              - b1 * c2 - b2c23)
+        r3 = u3 + 0.5 * (d3_11 * qd1 * qd1 + d3_22 * qd2 * qd2) - b2c23
         m22 = a5 + a4 * c3
         m23 = a6 + a7 * c3
         det = m22 * a8 - m23 * m23
         return ((r1 / (a1 + a2 * c2 * c2 + a3 * c23 * c23 + a4 * c2 * c23),
                  (a8 * r2 - m23 * r3) / det, (m22 * r3 - m23 * r2) / det))
 
-    return acceleration
+    if not (f1 or f2 or f3):
+        return acceleration
+
+    def with_friction(q1: float, q2: float, q3: float, qd1: float, qd2: float, qd3: float,
+                      u1: float, u2: float, u3: float) -> tuple[float, float, float]:
+        return acceleration(q1, q2, q3, qd1, qd2, qd3,
+                            u1 - f1 * qd1, u2 - f2 * qd2, u3 - f3 * qd3)
+
+    return with_friction
 
 
 def _payload_affine_gravity(b: Vector, q: Vector) -> Vector:

@@ -14,8 +14,8 @@ from __future__ import annotations
 import math
 
 from rtloop.control.divergence import Divergence, DivergedError, check_arm_state
-from rtloop.control.dynamics import hold_and_integrate
-from rtloop.control.robot import RobotModel, Vector
+from rtloop.control.dynamics import hold_and_integrate, rk4_step3
+from rtloop.control.robot import Acceleration3, RobotModel, Vector
 
 
 class ArmPlant:
@@ -34,6 +34,8 @@ class ArmPlant:
         self.qd: Vector = tuple(qd_init) if qd_init is not None else (0.0,) * model.n
         self.torque_nm: Vector = (0.0,) * model.n
         self.brake_engaged = True
+        self._acc3_of: RobotModel | None = None  # the model _acc3 was taken from
+        self._acc3: Acceleration3 | None = None
 
     def hold(self, torque_nm: Vector) -> None:
         """Apply ``torque_nm`` from now until the next call."""
@@ -58,9 +60,17 @@ class ArmPlant:
             return
         # 1e-9 keeps an interval equal to n steps up to rounding at n steps, not n + 1.
         n = max(1, math.ceil(elapsed / self.step_s - 1e-9))
+        model = self.model
+        if model is not self._acc3_of:  # the 3-joint closed form, found once per model
+            self._acc3_of = model
+            self._acc3 = model.three_joint_acceleration() if model.n == 3 else None
         try:
-            self.q, self.qd = hold_and_integrate(self.model, self.q, self.qd, self.torque_nm,
-                                                 elapsed, n)
+            if n == 1 and self._acc3 is not None:  # hold_and_integrate's one step, direct
+                self.q, self.qd = rk4_step3(self._acc3, self.q, self.qd, self.torque_nm,
+                                            elapsed)
+            else:
+                self.q, self.qd = hold_and_integrate(model, self.q, self.qd, self.torque_nm,
+                                                     elapsed, n)
         except (ValueError, OverflowError) as exc:  # cos(inf): "math domain error"
             raise DivergedError(Divergence(t_s, f"integration ({exc})", math.nan, math.inf),
                                 "the simulated arm") from exc

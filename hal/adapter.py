@@ -25,7 +25,7 @@ from rtloop.control.casestudy import SETTLING_THRESHOLDS_MM, settling_time_s
 from rtloop.control.factory import payload_estimate_kg
 from rtloop.control.tomei3 import end_effector_distance_m
 from rtloop.control.trajectory import TrajectoryPoint
-from rtloop.control.types import JointMeasurement, TorqueCommand
+from rtloop.control.types import JointMeasurement, TorqueCommand, new_measurement
 from rtloop.hal.records import AnyCommand, Command, Measurement
 
 #: the HAL measurement record an adapter reads (consumed only: contravariant)
@@ -76,7 +76,7 @@ class ArmAdapter:
         self.distance = distance
 
     def to_controller(self, m: Measurement) -> JointMeasurement:
-        return JointMeasurement(m.stamp_s, m.position_rad, m.velocity_rad_s)
+        return new_measurement((m.stamp_s, m.position_rad, m.velocity_rad_s))  # m is checked
 
     def to_command(self, output: TorqueCommand) -> Command:
         return Command(output.torque_nm)

@@ -194,7 +194,14 @@ class Backend(ABC):
         if self.state is not State.ACTIVE:
             self._require("write", State.ACTIVE)
         self.shape.check_command(command)
-        self._guarded(lambda: self._write(command))
+        try:  # _guarded(self._write), without building a closure at every cycle
+            self._write(command)
+        except HalError as exc:
+            self._fault(exc)
+            raise
+        except Exception as exc:
+            self._fault(exc)
+            raise HalFaultError(f"{self.description}: {type(exc).__name__}: {exc}") from exc
 
     def __enter__(self) -> Backend:
         if self.state is State.UNCONFIGURED:

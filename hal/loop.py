@@ -71,7 +71,9 @@ from rtloop.hal.records import (
     AnyMeasurement,
     HeadSample,
     Measurement,
+    PlantShape,
 )
+from rtloop.hal.loop_rows import ARM_FIELDS, ArmRows
 from rtloop.hal.recorder import Field, Recorder
 
 
@@ -333,17 +335,38 @@ class ControlLoop:
             c[name][i] = v
         rec.commit()
 
+    def _row_writer(self) -> Callable[..., None]:
+        """How the loop records a row: an arm's ``ArmRows`` (index writes resolved once per
+        chunk), else ``_record``, which serves every device. Same rows either way."""
+        shape, rec, extras = self.backend.shape, self.recorder, self.adapter.extras
+        if (isinstance(shape, PlantShape) and shape.n_joints
+                and all(f in rec.fields for f in (*ARM_FIELDS, *extras))):
+            return ArmRows(rec, shape.n_joints, extras, self.t0_s).write
+
+        def record(k: int, m: Any, deadline_s: float, lateness_s: float, dt: float,
+                   measured_s: float, p0: float, p1: float, p2: float, p3: float,
+                   command: AnyCommand, extra: tuple[float, ...]) -> None:
+            self._record(k, m, deadline_s, lateness_s, dt, measured_s, (p0, p1, p2, p3),
+                         command, extra)
+        return record
+
     def _cycles(self, r: LoopResult) -> None:
         b, clock, ctrl, ad = self.backend, self.clock, self.controller, self.adapter
         s, stop = self.settings, self.stop
         h, last, max_stale, max_age = s.period_s, s.last_cycle, s.max_stale_cycles, s.max_age_s
-        perf = time.perf_counter
+        check_age = max_age < math.inf  # no sample is older than inf (NaN: unknown, never old)
+        perf, now, sleep_until = time.perf_counter, clock.now, clock.sleep_until
+        read, write = b.read, b.write
+        to_controller, to_command, extra_values = ad.to_controller, ad.to_command, \
+            ad.extra_values
+        step, progress = ctrl.step, self.progress
         command = b.shape.zero_command()
         state: Any = None
         stale_run = 0
         every = max(1, int(round(s.progress_every_s / h)) if clock.paced
                     else (last or 10_000) // 100 or 1)
-        t0 = self.t0_s = clock.now()
+        t0 = self.t0_s = now()
+        record = self._row_writer()
         prev_wake = math.nan
         k = 0
         while True:
@@ -351,56 +374,56 @@ class ControlLoop:
                 r.outcome, r.message = stop.outcome, stop.message
                 return
             deadline = t0 + k * h
-            clock.sleep_until(deadline)
-            wake = clock.now()
+            sleep_until(deadline)
+            wake = now()
             self._t_s = wake - t0
             p0 = perf()
             try:
-                m = b.read()
+                m = read()
             except HalTimeoutError:
                 m = None
             p1 = perf()
             measured = wake - prev_wake  # NaN on the first cycle: no wake-up before it
             prev_wake = wake
             fresh = m is not None and m.fresh
-            if fresh and getattr(m, "age_s", 0.0) > max_age:
+            if fresh and check_age and getattr(m, "age_s", 0.0) > max_age:
                 fresh = False                        # too old to act on: a stale cycle
                 r.old_samples += 1
             if fresh:
                 assert m is not None
                 stale_run = 0
-                x = ad.to_controller(m)
+                x = to_controller(m)
                 if state is None:
                     state = ctrl.initial_state(x)
-                extras = ad.extra_values(ctrl, state)
-                out, state = ctrl.step(state, x, h)
-                command = ad.to_command(out)
+                extras = extra_values(ctrl, state)
+                out, state = step(state, x, h)
+                command = to_command(out)
             else:
                 stale_run += 1
                 r.stale_cycles += 1
-                extras = ad.extra_values(ctrl, state)
+                extras = extra_values(ctrl, state)
                 if stale_run >= max_stale:
                     r.outcome = Outcome.STALE
                     r.message = (f"stopped: {stale_run} consecutive stale measurements "
                                  f"(max_stale_cycles = {max_stale}) at t = {wake - t0:.3f} s")
                     return
             p2 = perf()
-            b.write(command)
+            write(command)
             r.last_command = command
             p3 = perf()
-            self._record(k, m, deadline - t0, wake - deadline, h, measured, (p0, p1, p2, p3),
-                         command, extras)
+            record(k, m, deadline - t0, wake - deadline, h, measured, p0, p1, p2, p3, command,
+                   extras)
             r.cycles += 1
             if last is not None and k >= last:
                 r.outcome, r.message = Outcome.COMPLETED, f"completed {r.cycles} cycles"
                 return
-            if self.progress is not None and k % every == 0:
-                self.progress(k / last if last else math.nan)
+            if progress is not None and k % every == 0:
+                progress(k / last if last else math.nan)
             k += 1
-            now = clock.now()
-            if now > t0 + k * h:
+            t = now()
+            if t > t0 + k * h:
                 r.overruns += 1
-                k_next = int((now - t0) / h)  # the newest past deadline runs now, late
+                k_next = int((t - t0) / h)  # the newest past deadline runs now, late
                 r.skipped_deadlines += k_next - k
                 k = k_next
                 if last is not None and k > last:

@@ -46,15 +46,26 @@ class Recorder:
             out[name] = a
         return out
 
-    def commit(self) -> None:
-        """Finish the current row."""
+    def commit(self) -> bool:
+        """Finish the current row; True when that filled the chunk and a fresh one took its
+        place (``cur`` and its ``flat_views`` are new)."""
         self.row += 1
-        if self.row == self.chunk_rows:
-            self._swaps += 1
-            self.chunks.append(self.cur)
-            self.cur, self._spare = self._spare, self._allocate()
-            self.row = 0
-            self._swaps += 1
+        if self.row != self.chunk_rows:
+            return False
+        self._swaps += 1
+        self.chunks.append(self.cur)
+        self.cur, self._spare = self._spare, self._allocate()
+        self.row = 0
+        self._swaps += 1
+        return True
+
+    def flat_views(self) -> dict[str, memoryview]:
+        """The current chunk's arrays as flat memoryviews of their elements, for a writer that
+        fills a row element by element: field ``f`` of shape (n,) at row ``i`` is elements
+        ``n i .. n i + n - 1``. An index write through a memoryview costs half of one into a
+        numpy array (no scalar conversion through numpy), and the arrays see it at once."""
+        return {name: memoryview(a.reshape(-1)).cast("B").cast(a.dtype.char)
+                for name, a in self.cur.items()}
 
     @property
     def rows(self) -> int:

@@ -31,6 +31,10 @@ N_WHEELS = 2
 
 
 def _check_finite(name: str, values: tuple[float, ...]) -> None:
+    # One test for the common case (a record is built every cycle): a sum of finite values is
+    # finite unless it overflows, and a sum that is not goes on to the test of each value.
+    if math.isfinite(sum(values)):
+        return
     for i, v in enumerate(values):
         if not math.isfinite(v):
             raise NonFiniteError(f"{name}[{i}] = {v!r}: must be a finite number",
@@ -70,6 +74,9 @@ class Measurement:
     age_s: float = math.nan
 
     def __post_init__(self) -> None:
+        p, v = self.position_rad, self.velocity_rad_s
+        if len(p) == len(v) and math.isfinite(self.stamp_s + sum(p) + sum(v)):
+            return  # the common case in one test; the checks below name what is wrong
         _check_stamp(self.stamp_s)
         if len(self.position_rad) != len(self.velocity_rad_s):
             raise HalConfigError(
@@ -140,7 +147,8 @@ class Command:
     torque_nm: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
-        _check_finite("torque_nm", self.torque_nm)
+        if not math.isfinite(sum(self.torque_nm)):  # _check_finite's first test, in line
+            _check_finite("torque_nm", self.torque_nm)
 
     @property
     def is_zero(self) -> bool:

@@ -211,6 +211,7 @@ class SimBackend(Backend):
         self._velocity_filter: VelocityFilter | None = None
         self._filter_state: FilterState | None = None
         self._last: Measurement | None = None
+        self._ideal_sensor = False
         self._t_configure = 0.0
         self._stale_reads = 0
         self._sequence = 0
@@ -242,6 +243,9 @@ class SimBackend(Backend):
         self._sensor = JointSensor(3, s.counts_per_rev, s.noise_rad, noise_rad_s, s.seed)
         self._velocity_filter = (None if s.velocity_filter_hz is None
                                  else VelocityFilter(s.velocity_filter_hz))
+        #: no quantisation, no noise, no filter: a sample is the plant's state itself
+        self._ideal_sensor = not (s.counts_per_rev or s.noise_rad or noise_rad_s
+                                  or self._velocity_filter is not None)
         self._filter_state = None
         self._last = None
         self._stale_reads = 0
@@ -287,12 +291,15 @@ class SimBackend(Backend):
             if s.stale_cycles == 0 or self._stale_reads < s.stale_cycles:
                 self._stale_reads += 1
                 return self._last.stale_copy()
-        q, qd = sensor.measure(plant.q, plant.qd)
-        if self._velocity_filter is not None:  # the drive differentiates its encoder
-            f = self._filter_state
-            f = (self._velocity_filter.initial_state(now, q) if f is None
-                 else self._velocity_filter.step(f, now, q))
-            self._filter_state, qd = f, f.velocity_rad_s
+        if self._ideal_sensor:  # the plant's state as it is
+            q, qd = plant.q, plant.qd
+        else:
+            q, qd = sensor.measure(plant.q, plant.qd)
+            if self._velocity_filter is not None:  # the drive differentiates its encoder
+                f = self._filter_state
+                f = (self._velocity_filter.initial_state(now, q) if f is None
+                     else self._velocity_filter.step(f, now, q))
+                self._filter_state, qd = f, f.velocity_rad_s
         diverged = check_arm_state(now, q, qd)
         if diverged is not None:  # before Measurement refuses a nan as a bad value
             raise HalDivergedError(f"{self.description}: {diverged}", diverged)
@@ -303,7 +310,9 @@ class SimBackend(Backend):
     def _write(self, command: AnyCommand) -> None:
         plant = self.plant
         assert plant is not None and isinstance(command, Command)  # write() checked the shape
-        self._advance(plant, self.clock.now())
+        now = self.clock.now()
+        if now > plant.t_s:  # time passed since the read: integrate it with the old torque
+            self._advance(plant, now)
         plant.hold(command.torque_nm)
         self.output_zeroed = command.is_zero
         self.writes += 1
