@@ -161,22 +161,23 @@ class PayloadAdaptivePD(AdaptivePD):
         self.known_coefficients = arm.params.b_0kg          # (a1, a2), N m
         self.payload_coefficients = arm.params.b_slope_per_kg  # (b1, b2), N m/kg
         self.payload_estimate_kg = lambda s: s.parameter_estimate[0]
+        #: every constant of the law in one tuple, unpacked in one step at each sample
+        self._constants = (*self.setpoint_rad, *self.kp, *self.kd, *self.known_coefficients,
+                           *self.payload_coefficients, self.gamma, self.beta)
 
     def step(self, state: APDState, m: JointMeasurement,
              dt: float) -> tuple[TorqueCommand, APDState]:
         q1, q2, q3 = m.position_rad
         v1, v2, v3 = m.velocity_rad_s
-        r1, r2, r3 = self.setpoint_rad
+        (r1, r2, r3, kp1, kp2, kp3, kd1, kd2, kd3, a1, a2, b1, b2, gamma,
+         beta) = self._constants
         e1, e2, e3 = q1 - r1, q2 - r2, q3 - r3
-        (a1, a2), (b1, b2) = self.known_coefficients, self.payload_coefficients
         c2, c23 = cos(q2), cos(q2 + q3)
         ea2, ea3 = a1 * c2 + a2 * c23, a2 * c23  # e_A(q), joints 2 and 3
         eb2, eb3 = b1 * c2 + b2 * c23, b2 * c23  # e_B(q), joints 2 and 3
-        (kp1, kp2, kp3), (kd1, kd2, kd3) = self.kp, self.kd
         m_hat = state.parameter_estimate[0]
         u = (-kp1 * e1 - kd1 * v1, eb2 * m_hat - kp2 * e2 - kd2 * v2 + ea2,
              eb3 * m_hat - kp3 * e3 - kd3 * v3 + ea3)
         scale = 2.0 / (1.0 + 2.0 * (e1 * e1 + e2 * e2 + e3 * e3))
-        g = self.gamma
-        rate = eb2 * (g * v2 + scale * e2) + eb3 * (g * v3 + scale * e3)
-        return self.limiter(u), _new_state(((m_hat - self.beta * dt * rate,),))
+        rate = eb2 * (gamma * v2 + scale * e2) + eb3 * (gamma * v3 + scale * e3)
+        return self.limiter(u), _new_state(((m_hat - beta * dt * rate,),))

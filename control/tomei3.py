@@ -252,10 +252,26 @@ def end_effector_distance_m(q: npt.ArrayLike, q0: npt.ArrayLike,
     """Cartesian distance between the end effector at q and at q0, metres, shape (...).
 
     ``q`` and ``q0`` broadcast: a recorded run of shape (n, 3) against one set point.
+    Two single joint vectors are computed as floats (``casestudy.initial_offset_rad``
+    bisects on this: NumPy's call overhead on three numbers is 40 times the arithmetic).
     """
-    d: np.ndarray = np.linalg.norm(end_effector_position(q, link_lengths_m)
-                                   - end_effector_position(q0, link_lengths_m), axis=-1)
+    x, x0 = np.asarray(q, dtype=float), np.asarray(q0, dtype=float)
+    if x.shape == x0.shape == (3,):
+        one: np.ndarray = np.asarray(math.dist(_position(x.tolist(), link_lengths_m),
+                                               _position(x0.tolist(), link_lengths_m)))
+        return one
+    d: np.ndarray = np.linalg.norm(end_effector_position(x, link_lengths_m)
+                                   - end_effector_position(x0, link_lengths_m), axis=-1)
     return d
+
+
+def _position(q: list[float], link_lengths_m: tuple[float, float]) -> tuple[float, ...]:
+    """``end_effector_position`` of one joint vector, as floats (the same formulas)."""
+    l2, l3 = link_lengths_m
+    q1, q2, q3 = q
+    q23 = q2 + q3
+    reach = l2 * math.cos(q2) + l3 * math.cos(q23)
+    return math.cos(q1) * reach, math.sin(q1) * reach, l2 * math.sin(q2) + l3 * math.sin(q23)
 
 
 def end_effector_error_m(q: Vector, q0: Vector,

@@ -94,9 +94,14 @@ class TorqueLimiter:
         self._smallest = min(self.limits_nm) if self.limits_nm else math.inf
 
     def __call__(self, u: Vector | list[float]) -> TorqueCommand:
-        # The common case first: no joint near any limit (a NaN passes through either way).
+        # The common case first: every joint within the smallest limit (a chained comparison
+        # per joint costs less than min() and max() of three). A NaN fails it and passes
+        # through the loop below unclamped, as it would here.
         lim = self._smallest
-        if self._unlimited or (-lim <= min(u) and max(u) <= lim):
+        for ui in u:
+            if not -lim <= ui <= lim:
+                break
+        else:
             return new_command((tuple(u), self._no_flags))
         out = []
         flags = []

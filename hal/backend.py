@@ -69,6 +69,10 @@ class State(enum.Enum):
     FINALIZED = "finalized"
 
 
+#: the states read() and write() test at every cycle, as module constants (an enum member
+#: read through its class costs four times a global's on Python 3.11)
+_ACTIVE, _INACTIVE = State.ACTIVE, State.INACTIVE
+
 _OPEN: weakref.WeakSet[Backend] = weakref.WeakSet()
 
 #: longest slice a wait for the device blocks before it polls ``should_stop`` again, s
@@ -178,7 +182,8 @@ class Backend(ABC):
     # --- I/O -------------------------------------------------------------------------
     def read(self) -> AnyMeasurement:
         """The newest sample (``fresh`` False if nothing new arrived since the last read)."""
-        if self.state is not State.ACTIVE and self.state is not State.INACTIVE:
+        state = self.state
+        if state is not _ACTIVE and state is not _INACTIVE:
             self._require("read", State.INACTIVE, State.ACTIVE)
         try:
             return self._read()
@@ -191,7 +196,7 @@ class Backend(ABC):
 
     def write(self, command: AnyCommand) -> None:
         """Send one command; it is held by the plant until the next one (ZOH)."""
-        if self.state is not State.ACTIVE:
+        if self.state is not _ACTIVE:
             self._require("write", State.ACTIVE)
         self.shape.check_command(command)
         try:  # _guarded(self._write), without building a closure at every cycle

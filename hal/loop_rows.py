@@ -17,8 +17,6 @@ import math
 import struct
 from typing import Any
 
-import numpy as np
-
 from rtloop.hal.records import Command, Measurement
 from rtloop.hal.recorder import Recorder
 
@@ -59,7 +57,7 @@ class ArmRows:
         self._scalars = tuple(views[f] for f in SCALAR_FIELDS)
         self._vectors = tuple(views[f].cast("B") for f in VECTOR_FIELDS)  # for pack_into
         cur = self.recorder.cur
-        self._extra_cols: tuple[memoryview | np.ndarray, ...] = tuple(
+        self._extra_cols: tuple[Any, ...] = tuple(
             views[x] if scalar else cur[x] for x, scalar in zip(self.extras,
                                                                  self._scalar_extras))
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -59,13 +60,17 @@ class Recorder:
         self._swaps += 1
         return True
 
-    def flat_views(self) -> dict[str, memoryview]:
+    def flat_views(self) -> dict[str, Any]:
         """The current chunk's arrays as flat memoryviews of their elements, for a writer that
         fills a row element by element: field ``f`` of shape (n,) at row ``i`` is elements
         ``n i .. n i + n - 1``. An index write through a memoryview costs half of one into a
-        numpy array (no scalar conversion through numpy), and the arrays see it at once."""
-        return {name: memoryview(a.reshape(-1)).cast("B").cast(a.dtype.char)
-                for name, a in self.cur.items()}
+        numpy array (no scalar conversion through numpy), and the arrays see it at once.
+        (Typed Any: typeshed has a memoryview's items as ints, these hold floats too.)"""
+        views: dict[str, Any] = {}
+        for name, a in self.cur.items():
+            raw: Any = a.reshape(-1).data.cast("B")
+            views[name] = raw.cast(a.dtype.char)
+        return views
 
     @property
     def rows(self) -> int:

@@ -304,7 +304,7 @@ class SimBackend(Backend):
         if diverged is not None:  # before Measurement refuses a nan as a bad value
             raise HalDivergedError(f"{self.description}: {diverged}", diverged)
         self._sequence += 1
-        self._last = Measurement(now, q, qd, fresh=True, sequence=self._sequence)
+        self._last = Measurement(now, q, qd, True, self._sequence)  # fresh, numbered
         return self._last
 
     def _write(self, command: AnyCommand) -> None:
