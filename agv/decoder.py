@@ -38,7 +38,6 @@ a wrong one.
 from __future__ import annotations
 
 import enum
-import functools
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -82,9 +81,10 @@ class DecoderStatus(NamedTuple):
 #: through its class costs four times a global's on Python 3.11)
 _TENTATIVE, _LOCKED = DecoderState.TENTATIVE, DecoderState.LOCKED
 
-#: DecoderStatus((state, position, edges, span)) without the NamedTuple's Python-level
-#: __new__ (half the cost; the decoder builds one per edge)
-_status = functools.partial(tuple.__new__, DecoderStatus)
+#: _new(DecoderStatus, (state, position, edges, span)): the status without the NamedTuple's
+#: Python-level __new__ (half the cost; the decoder builds one per edge), called directly
+#: (through a functools.partial: 30 ns more a call)
+_new = tuple.__new__
 
 
 @dataclass(frozen=True)
@@ -290,13 +290,13 @@ class SerialDecoder:
     def _publish(self) -> DecoderStatus:
         offset = self._offset
         if offset is None:
-            self._status = st = _status((self._state, None, self._edges, 0))
+            self._status = st = _new(DecoderStatus, (self._state, None, self._edges, 0))
             return st
         pos = self._cur + offset
         if self._wrap:
             pos %= self._wrap
-        self._status = st = _status((self._state, pos, self._edges,
-                                     self._span_hi - self._span_lo + 1))
+        self._status = st = _new(DecoderStatus, (self._state, pos, self._edges,
+                                                 self._span_hi - self._span_lo + 1))
         return st
 
     # ---- batch path: same results as the streaming calls, vectorised where trivial ----

@@ -20,6 +20,9 @@ from dataclasses import dataclass
 MAX_POSITION_RAD = 1e3
 MAX_VELOCITY_RAD_S = 1e3
 _PLAIN_RANGE = min(MAX_POSITION_RAD, MAX_VELOCITY_RAD_S)
+#: what check_arm_state's first test bounds hypot(*q, *qd) by (see there); a loop that runs
+#: it in line, without a call per sample, gives the rest of the check to check_arm_state
+PLAIN_RANGE = _PLAIN_RANGE
 
 
 @dataclass(frozen=True)

@@ -74,6 +74,7 @@ class TorqueCommand(NamedTuple):
 #: the cost): new_command((torque_nm, limit_active)), new_measurement((t_s, q, qd)).
 new_command = functools.partial(tuple.__new__, TorqueCommand)
 new_measurement = functools.partial(tuple.__new__, JointMeasurement)
+_new = tuple.__new__  # _new(TorqueCommand, fields): new_command without the partial's 30 ns
 
 
 def zero_command(n: int) -> TorqueCommand:
@@ -102,7 +103,7 @@ class TorqueLimiter:
             if not -lim <= ui <= lim:
                 break
         else:
-            return new_command((tuple(u), self._no_flags))
+            return _new(TorqueCommand, (tuple(u), self._no_flags))  # new_command, direct
         out = []
         flags = []
         for ui, lim in zip(u, self.limits_nm):
