@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import functools
-from math import cos
 from collections.abc import Callable
+from math import cos
 from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 from rtloop.control.robot import Matrix, Vector
@@ -129,8 +128,10 @@ class AdaptivePD:
         return self.limiter(u), APDState(p_next)
 
 
-#: APDState((estimate,)) from a tuple of its fields (tuple.__new__: half a NamedTuple call)
-_new_state = functools.partial(tuple.__new__, APDState)
+#: _new(APDState, ((estimate,),)): the state from a tuple of its fields without the
+#: NamedTuple's Python-level __new__ (half its cost), called directly (a functools.partial
+#: adds 30 ns a call)
+_new = tuple.__new__
 
 
 class PayloadAdaptivePD(AdaptivePD):
@@ -180,4 +181,4 @@ class PayloadAdaptivePD(AdaptivePD):
              eb3 * m_hat - kp3 * e3 - kd3 * v3 + ea3)
         scale = 2.0 / (1.0 + 2.0 * (e1 * e1 + e2 * e2 + e3 * e3))
         rate = eb2 * (gamma * v2 + scale * e2) + eb3 * (gamma * v3 + scale * e3)
-        return self.limiter(u), _new_state(((m_hat - beta * dt * rate,),))
+        return self.limiter(u), _new(APDState, ((m_hat - beta * dt * rate,),))
