@@ -356,10 +356,9 @@ class ControlLoop:
         h, last, max_stale, max_age = s.period_s, s.last_cycle, s.max_stale_cycles, s.max_age_s
         check_age = max_age < math.inf  # no sample is older than inf (NaN: unknown, never old)
         perf, now, sleep_until = time.perf_counter, clock.now, clock.sleep_until
-        read, write = b.read, b.write
-        to_controller, to_command, extra_values = ad.to_controller, ad.to_command, \
-            ad.extra_values
-        step, progress = ctrl.step, self.progress
+        read, write, step, progress = b.read, b.write, ctrl.step, self.progress
+        to_controller, to_command, extra_values = (ad.to_controller, ad.to_command,
+                                                   ad.extra_values)
         command = b.shape.zero_command()
         state: Any = None
         stale_run = 0
