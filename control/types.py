@@ -74,6 +74,7 @@ class TorqueCommand(NamedTuple):
 #: the cost): new_command((torque_nm, limit_active)), new_measurement((t_s, q, qd)).
 new_command = functools.partial(tuple.__new__, TorqueCommand)
 new_measurement = functools.partial(tuple.__new__, JointMeasurement)
+_new = tuple.__new__  # _new(TorqueCommand, fields): new_command without the partial's 30 ns
 
 
 def zero_command(n: int) -> TorqueCommand:
@@ -94,10 +95,15 @@ class TorqueLimiter:
         self._smallest = min(self.limits_nm) if self.limits_nm else math.inf
 
     def __call__(self, u: Vector | list[float]) -> TorqueCommand:
-        # The common case first: no joint near any limit (a NaN passes through either way).
+        # The common case first: every joint within the smallest limit (a chained comparison
+        # per joint costs less than min() and max() of three). A NaN fails it and passes
+        # through the loop below unclamped, as it would here.
         lim = self._smallest
-        if self._unlimited or (-lim <= min(u) and max(u) <= lim):
-            return new_command((tuple(u), self._no_flags))
+        for ui in u:
+            if not -lim <= ui <= lim:
+                break
+        else:
+            return _new(TorqueCommand, (tuple(u), self._no_flags))  # new_command, direct
         out = []
         flags = []
         for ui, lim in zip(u, self.limits_nm):
