@@ -216,17 +216,21 @@ def _in_process(args: argparse.Namespace, spec: Any) -> tuple[MissionResult, Any
 
     caught: list[int] = []
 
-    def on_term(signum: int, _frame: FrameType | None) -> None:
+    def on_signal(signum: int, _frame: FrameType | None) -> None:
         caught.append(signum)
         raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGTERM, on_term)
+    # both installed explicitly: a process started with SIGINT ignored (a background job of
+    # a non-interactive shell) has no KeyboardInterrupt of its own, and must stop all the same
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         result = mission.run(on_step)
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     if result.stop_reason == "interrupted":
-        result.stop_reason = f"interrupted: {'SIGTERM' if caught else 'SIGINT'}"
+        name = "SIGTERM" if caught and caught[0] == signal.SIGTERM else "SIGINT"
+        result.stop_reason = f"interrupted: {name}"
     return result, mission.world.path
 
 
