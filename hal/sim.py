@@ -61,7 +61,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from rtloop.control.casestudy import initial_offset_rad
 from rtloop.control.divergence import DivergedError, check_arm_state
@@ -155,6 +155,28 @@ class SimSettings:
         return f"sim://{self.model}"
 
 
+def shared_options(o: Options, parsed: ParsedUrl) -> dict[str, Any]:
+    """The options every simulated arm takes (``sim://tomei3``, ``sim://arm``), as
+    SimSettings fields; HalConfigError for a bad value or combination."""
+    values = dict(
+        payload_kg=o.number("payload_kg", None, 0.0, 1e3, "kg"),
+        initial_error_mm=o.number("initial_error_mm", None, 0.0, 999.0, "mm"),
+        step_s=o.number("step_s", None, 1e-7, 0.1, "s"),
+        counts_per_rev=o.integer("counts_per_rev", 0, 0, 2**32, "counts per revolution"),
+        noise_rad=o.number("noise_rad", 0.0, 0.0, 1.0, "rad") or 0.0,
+        noise_rad_s=o.number("noise_rad_s", 0.0, 0.0, 100.0, "rad/s") or 0.0,
+        seed=o.integer("seed", 0, 0, 2**63 - 1, "noise seed"),
+        stale_at_s=o.number("stale_at_s", None, 0.0, 1e9, "s"),
+        stale_cycles=o.integer("stale_cycles", 0, 0, 2**31, "reads, 0 = for ever"),
+        fail_at_s=o.number("fail_at_s", None, 0.0, 1e9, "s"),
+    )
+    if parsed.option("q_init") is not None and values["initial_error_mm"] is not None:
+        raise o.error("give q_init or initial_error_mm, not both")
+    if o.has("stale_cycles") and values["stale_at_s"] is None:
+        raise o.error("stale_cycles needs stale_at_s")
+    return values
+
+
 class SimBackend(Backend):
     """The simulated arm as a HAL backend (see the module docstring)."""
 
@@ -174,25 +196,12 @@ class SimBackend(Backend):
                           "sim://agv, the AGV)")
         s = SimSettings(
             model=parsed.target,
-            payload_kg=o.number("payload_kg", None, 0.0, 1e3, "kg"),
             q_init_rad=o.vector("q_init", 3, "rad"),
-            initial_error_mm=o.number("initial_error_mm", None, 0.0, 999.0, "mm"),
-            step_s=o.number("step_s", None, 1e-7, 0.1, "s"),
-            counts_per_rev=o.integer("counts_per_rev", 0, 0, 2**32, "counts per revolution"),
-            noise_rad=o.number("noise_rad", 0.0, 0.0, 1.0, "rad") or 0.0,
-            noise_rad_s=o.number("noise_rad_s", 0.0, 0.0, 100.0, "rad/s") or 0.0,
-            seed=o.integer("seed", 0, 0, 2**63 - 1, "noise seed"),
-            stale_at_s=o.number("stale_at_s", None, 0.0, 1e9, "s"),
-            stale_cycles=o.integer("stale_cycles", 0, 0, 2**31, "reads, 0 = for ever"),
-            fail_at_s=o.number("fail_at_s", None, 0.0, 1e9, "s"),
+            **shared_options(o, parsed),
             bench=_bench_effects(o),
             qd_init_rad_s=o.vector("qd_init", 3, "rad/s"),
             velocity_filter_hz=o.number("velocity_filter_hz", None, 1e-3, 1e6, "Hz"),
         )
-        if s.q_init_rad is not None and s.initial_error_mm is not None:
-            raise o.error("give q_init or initial_error_mm, not both")
-        if o.has("stale_cycles") and s.stale_at_s is None:
-            raise o.error("stale_cycles needs stale_at_s")
         o.finish()
         return s
 

@@ -35,7 +35,7 @@ from rtloop.firmware_sim.plant import ArmPlant
 from rtloop.hal.clock import Clock
 from rtloop.hal.errors import HalConfigError
 from rtloop.hal.records import PlantShape
-from rtloop.hal.sim import SimArm, SimBackend, SimSettings
+from rtloop.hal.sim import SimArm, SimBackend, SimSettings, shared_options
 from rtloop.hal.url_options import Options, ParsedUrl
 
 if TYPE_CHECKING:
@@ -163,23 +163,7 @@ class ModelSimBackend(SimBackend):
 
 def _parse_common(o: Options, parsed: ParsedUrl) -> SimSettings:
     """The options ``sim://arm`` shares with ``sim://tomei3`` (q_init aside)."""
-    s = SimSettings(
-        model="arm",
-        payload_kg=o.number("payload_kg", None, 0.0, 1e3, "kg"),
-        initial_error_mm=o.number("initial_error_mm", None, 0.0, 999.0, "mm"),
-        step_s=o.number("step_s", None, 1e-7, 0.1, "s"),
-        counts_per_rev=o.integer("counts_per_rev", 0, 0, 2**32, "counts per revolution"),
-        noise_rad=o.number("noise_rad", 0.0, 0.0, 1.0, "rad") or 0.0,
-        noise_rad_s=o.number("noise_rad_s", 0.0, 0.0, 100.0, "rad/s") or 0.0,
-        seed=o.integer("seed", 0, 0, 2**63 - 1, "noise seed"),
-        stale_at_s=o.number("stale_at_s", None, 0.0, 1e9, "s"),
-        stale_cycles=o.integer("stale_cycles", 0, 0, 2**31, "reads, 0 = for ever"),
-        fail_at_s=o.number("fail_at_s", None, 0.0, 1e9, "s"),
-    )
-    if parsed.option("q_init") is not None and s.initial_error_mm is not None:
-        raise o.error("give q_init or initial_error_mm, not both")
-    if o.has("stale_cycles") and s.stale_at_s is None:
-        raise o.error("stale_cycles needs stale_at_s")
+    s = SimSettings(model="arm", **shared_options(o, parsed))
     o.finish()
     return s
 
