@@ -94,8 +94,9 @@ def agv_measurements(settings: AgvCanSettings) -> MeasurementBuilder:
     """The AGV's builder for one session: its own tick unwrapping from the first frame."""
     odometry = AgvOdometry(settings.counts_per_rev)
 
-    def build(samples: list[Any], stamp_s: float, sequence: int) -> AgvMeasurement:
-        return agv_measurement(samples, odometry, stamp_s, sequence)
+    def build(samples: list[Any], stamp_s: float, sequence: int,
+              age_s: float) -> AgvMeasurement:
+        return agv_measurement(samples, odometry, stamp_s, sequence, age_s)
     return build
 
 

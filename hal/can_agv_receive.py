@@ -93,11 +93,11 @@ class AgvOdometry:
 
 
 def agv_measurement(samples: list[Any], odometry: AgvOdometry, stamp_s: float,
-                    sequence: int) -> AgvMeasurement:
+                    sequence: int, age_s: float = math.nan) -> AgvMeasurement:
     """The AgvMeasurement of one complete cycle, ``samples`` = [heads, odometry, range]."""
     odo = samples[1]
     angles, speeds = odometry.update(odo.left_ticks, odo.right_ticks, stamp_s)
-    return AgvMeasurement(stamp_s, angles, speeds, samples[0], samples[2], True, sequence)
+    return AgvMeasurement(stamp_s, angles, speeds, samples[0], samples[2], True, sequence, age_s)
 
 
 def wheel_command_m_s(command: AgvCommand, radius_m: float

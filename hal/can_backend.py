@@ -83,13 +83,13 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, replace
+from dataclasses import asdict
 from typing import Any, ClassVar
 
 from rtloop.hal.backend import STOP_POLL_S, Backend, State
 from rtloop.hal.can_faults import CanFaultError, FaultKind, can_error
 from rtloop.hal.can_link import CanLink
-from rtloop.hal.can_profile import ARM_PROFILE, CanProfile, CommandEcho
+from rtloop.hal.can_profile import ARM_PROFILE, CanProfile, CommandEcho, MeasurementBuilder
 from rtloop.hal.can_receive import CanCounters, CycleReceiver
 from rtloop.hal.can_settings import GRAMMAR, MAX_WAIT_SHARE, CanSettings, parse_can_url
 from rtloop.hal.clock import Clock
@@ -176,7 +176,7 @@ class CanBackend(Backend):
         s, p = self.settings, self.PROFILE
         self._rx = CycleReceiver(self.description, p.frames(s), s.max_delta_counter,
                                  self.stats)
-        self._build: Callable[[list[Any], float, int], AnyMeasurement] = p.measurements(s)
+        self._build: MeasurementBuilder = p.measurements(s)
         self._tx_command = self._tx_control = self._tx_heartbeat = 0
         self._session = 0                  # the session we armed the drive with (0 = none)
         self._enable_sent_s = math.inf
@@ -325,10 +325,8 @@ class CanBackend(Backend):
         if p.drive_limited(samples):
             self.stats.drive_torque_limited += 1
         self._sequence += 1
-        m = self._build(samples, stamp, self._sequence)
-        if p.command_echo is not None:
-            m = replace(m, age_s=self._age_s(samples, p.command_echo))
-        self._last = m
+        age = math.nan if p.command_echo is None else self._age_s(samples, p.command_echo)
+        self._last = m = self._build(samples, stamp, self._sequence, age)
         return m
 
     def _age_s(self, samples: list[Any], echo: CommandEcho) -> float:

@@ -43,7 +43,7 @@ CommandEncoder = Callable[[Any, AnyCommand, int, int], tuple[bytes, bool]]
 #: if the device's state frames do not say (the AGV's)
 CommandEcho = Callable[[Any], tuple[int, int] | None]
 #: (fresh samples of one complete cycle, stamp_s, sequence) -> the cycle's Measurement
-MeasurementBuilder = Callable[[list[Any], float, int], AnyMeasurement]
+MeasurementBuilder = Callable[[list[Any], float, int, float], AnyMeasurement]
 
 
 @dataclass(frozen=True)
@@ -100,10 +100,10 @@ def arm_command_echo(sample: Any) -> tuple[int, int] | None:
 
 def arm_measurements(settings: Any) -> MeasurementBuilder:
     """The arm's builder: joint states in order as positions and velocities."""
-    def build(samples: list[Any], stamp_s: float, sequence: int) -> Measurement:
+    def build(samples: list[Any], stamp_s: float, sequence: int, age_s: float) -> Measurement:
         return Measurement(stamp_s, tuple(s.position_rad for s in samples),
                            tuple(s.velocity_rad_s for s in samples), fresh=True,
-                           sequence=sequence)
+                           sequence=sequence, age_s=age_s)
     return build
 
 
