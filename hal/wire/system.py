@@ -147,6 +147,7 @@ def decode_fault(data: bytes | bytearray, node: str) -> FaultReport:
                        bool(active), channel, counter, session)
 
 
+_CONTROL_REQUEST, _CONTROL_SESSION = _CONTROL.index("Request"), _CONTROL.index("Session")
 _SESSION_SOURCES = {FRAMES[name].frame_id: name
                     for name in (*HEARTBEAT_FRAMES.values(), *FAULT_FRAMES.values())
                     if name != "HOST_HEARTBEAT"}
@@ -173,6 +174,8 @@ def capture_crc_failures(frames: Iterable[tuple[int, bytes]]) -> list[tuple[int,
             failed.append((fid, data))
         elif fid in _SESSION_SOURCES:
             session = CODECS[spec.name].unpack(data)[spec.index("Session")]
-        elif fid == _CONTROL.frame_id and CODECS["CONTROL"].unpack(data)[3] == ControlRequest.ARM:
-            session = CODECS["CONTROL"].unpack(data)[4]
+        elif fid == _CONTROL.frame_id:
+            raw = CODECS["CONTROL"].unpack(data)
+            if raw[_CONTROL_REQUEST] == ControlRequest.ARM:
+                session = raw[_CONTROL_SESSION]
     return failed
