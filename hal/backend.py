@@ -191,8 +191,7 @@ class Backend(ABC):
             self._fault(exc)
             raise
         except Exception as exc:
-            self._fault(exc)
-            raise HalFaultError(f"{self.description}: {type(exc).__name__}: {exc}") from exc
+            raise self._fault_error(exc) from exc
 
     def write(self, command: AnyCommand) -> None:
         """Send one command; it is held by the plant until the next one (ZOH)."""
@@ -205,8 +204,7 @@ class Backend(ABC):
             self._fault(exc)
             raise
         except Exception as exc:
-            self._fault(exc)
-            raise HalFaultError(f"{self.description}: {type(exc).__name__}: {exc}") from exc
+            raise self._fault_error(exc) from exc
 
     def __enter__(self) -> Backend:
         if self.state is State.UNCONFIGURED:
@@ -251,8 +249,12 @@ class Backend(ABC):
             self._fault(exc)
             raise
         except Exception as exc:
-            self._fault(exc)
-            raise HalFaultError(f"{self.description}: {type(exc).__name__}: {exc}") from exc
+            raise self._fault_error(exc) from exc
+
+    def _fault_error(self, exc: Exception) -> HalFaultError:
+        """Record a non-HAL exception as the fault and wrap it as the HalFaultError to raise."""
+        self._fault(exc)
+        return HalFaultError(f"{self.description}: {type(exc).__name__}: {exc}")
 
     def _fault(self, exc: Exception) -> None:
         self.state = State.FAULT
