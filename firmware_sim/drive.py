@@ -31,7 +31,9 @@ joint, a measured |velocity| above ``velocity_limit_rad_s`` latches FAULT with
 
 CONTROL frames: a request is taken only with a valid CRC and a fresh alive counter, except
 ESTOP, which is taken with any counter (a repeated or out-of-sequence counter, e.g. from a
-second sender such as ``rtloop estop``): a stop is never refused for its counter.
+second sender such as ``rtloop estop``): a stop is never refused for its counter. A new
+session restarts the CONTROL sequence, so the first request of the next host is taken
+whatever counter ``rtloop clear-fault`` used before it.
 
 Sessions (``hal.wire.system``, ``hal.wire.e2e``): each time the unit enters IDLE it draws a
 fresh 16-bit nonce (:attr:`DriveUnit.session`, never 0) and announces it in its heartbeat
@@ -364,6 +366,9 @@ class DriveUnit:
             raise ValueError(f"session nonce {session!r}: expected an int in 1..65535")
         self.session = session
         self._cmd_rx.session = session
+        # a CONTROL sequence belongs to its session: the next host starts its counter anew
+        # (beside an operator tool's), and an old session's requests fail on the session
+        self._ctl_rx.reset()
 
     def command_echo(self) -> tuple[int, int]:
         """(alive counter of the newest fresh command, samples taken since it arrived,

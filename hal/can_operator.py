@@ -157,8 +157,9 @@ class Listener:
                 report = decode_fault(data, unit)
                 status.session = report.session
                 status.fault = (report.code, report.channel) if report.active else None
-                if not report.active:            # CLEAR_FAULT taken: the unit is IDLE now
+                if not report.active:            # CLEAR_FAULT taken: the unit is IDLE now,
                     status.cleared, status.state = True, NodeState.IDLE
+                    status.session = None        # in a session its next heartbeat names
             if until is not None and until(self.units):
                 break
         now = time.monotonic()

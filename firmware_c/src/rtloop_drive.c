@@ -59,6 +59,7 @@ static void new_session_(rtloop_drive *d) {
     for (unsigned i = 0; i < 8u && s == 0u; ++i) s = d->port->random(d->port->ctx);
     d->session = s != 0u ? s : 1u;
     (void)rtloop_e2e_bind_session(&d->cmd_rx, d->session);
+    rtloop_e2e_reset(&d->ctl_rx);   /* a CONTROL sequence belongs to its session */
 }
 
 static void enter_(rtloop_drive *d, uint8_t state) {

@@ -209,15 +209,19 @@ def test_estop_from_any_state_latches_until_clear() -> None:
 
 
 def test_control_with_bad_crc_or_repeated_counter_is_ignored() -> None:
-    drive = ArmDrive(DriveSettings(), start_s=0.0)
+    # nonces as a real drive draws them (a new one after DISABLE), not the pinned TEST_SESSION
+    nonces = iter([0x0A0A, 0x0B0B, 0x0C0C, 0x0D0D])
+    drive = ArmDrive(DriveSettings(), start_s=0.0, nonce=lambda: next(nonces))
     drive.tick(0.0)
-    host = Host()
+    host = Host(session=drive.session)
     i, d = host.control(R.ARM)
     drive.on_frame(i, bytes([d[0] ^ 0x80]) + d[1:], 0.0)
     assert drive.state is NodeState.IDLE and drive.counts.controls_bad_e2e == 1
     drive.on_frame(i, d, 0.0)
+    drive.on_frame(i, d, 0.0)                     # a repeated ARM: counter did not advance
+    assert drive.counts.controls_bad_e2e == 2
     drive.on_frame(*host.control(R.DISABLE), 0.0)
-    drive.on_frame(i, d, 0.0)                     # a replayed ARM: counter went backwards
+    drive.on_frame(i, d, 0.0)                     # a replayed ARM: its session has ended
     assert drive.state is NodeState.IDLE
 
 

@@ -182,3 +182,20 @@ def test_bad_drive_limits_are_refused_naming_the_field(kw: dict[str, object],
                                                        message: str) -> None:
     with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]")):
         DriveSettings(**kw)  # type: ignore[arg-type]
+
+
+def test_after_an_operator_clear_fault_a_new_host_arms_with_counter_zero() -> None:
+    # rtloop clear-fault sends CLEAR_FAULT with counter 0; the next rtloop run starts its own
+    # CONTROL counter at 0 too: the new session restarts the sequence, so its ARM is taken
+    nonces = iter([0x1111, 0x2222, 0x3333, 0x4444])
+    drive = ArmDrive(DriveSettings(), 0.0, nonce=lambda: next(nonces))
+    drive.tick(0.0)
+    drive.on_frame(0x010, encode_control(R.ESTOP, ControlTarget.ALL, 7), 0.001)
+    assert drive.state is NodeState.ESTOP
+    drive.on_frame(0x010, encode_control(R.CLEAR_FAULT, ControlTarget.ARM_DRIVE, 0,
+                                         drive.session), 0.002)
+    assert drive.state is NodeState.IDLE
+    host = Host(session=drive.session)      # the nonce of the new heartbeat
+    drive.on_frame(*host.control(R.ARM), 0.003)
+    drive.on_frame(*host.control(R.ENABLE), 0.004)
+    assert drive.state is NodeState.ACTIVE and drive.counts.controls_bad_e2e == 0

@@ -16,6 +16,7 @@ from can_fixtures import firmware_slcan, firmware_virtual, loop_apd  # noqa: E40
 
 from rtloop.hal.can_link import CanLink  # noqa: E402
 from rtloop.hal.can_operator import parse_operator_url  # noqa: E402
+from rtloop.hal.loop import Outcome  # noqa: E402
 from rtloop.tools.cli import main  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -42,6 +43,9 @@ def test_status_estop_clear_fault_over_virtual(capsys: pytest.CaptureFixture[str
         assert code == 0 and "ARM_DRIVE IDLE" in line, line
         code, line = _run(capsys, "status", url)
         assert code == 0 and "ARM_DRIVE IDLE" in line, line
+        # the next run arms it: its CONTROL counter starts at 0, as clear-fault's did
+        result, _, _ = loop_apd(url, 0.05)
+        assert result.outcome is Outcome.COMPLETED, result.message
 
 
 def test_a_unit_that_does_not_answer_is_exit_1(capsys: pytest.CaptureFixture[str]) -> None:
