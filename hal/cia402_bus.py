@@ -43,7 +43,9 @@ from rtloop.hal.wire import cia402 as w
 
 
 class Frame(NamedTuple):
-    """A received frame: COB-ID, data, the backend clock's time when it was received."""
+    """A received frame: COB-ID, data, and the backend clock's time when the loop took it
+    (as ``hal.can_receive``'s: on a stepped clock that is the cycle's time, whatever moment
+    the receive thread queued it; a stamp taken there raced the clock's step)."""
 
     cob_id: int
     data: bytes
@@ -93,7 +95,7 @@ class Cia402Bus:
         self.settings = settings
         self.description = description
         self.now = now
-        self.frames: queue.SimpleQueue[Frame] = queue.SimpleQueue()
+        self.frames: queue.SimpleQueue[tuple[int, bytes]] = queue.SimpleQueue()
         self.network: canopen.Network | None = None
         self.nodes: dict[int, canopen.RemoteNode] = {}
         self.log: FrameLog | None = None
@@ -171,7 +173,7 @@ class Cia402Bus:
             os.close(fd)  # releases the port's flock
 
     def _on_frame(self, can_id: int, data: bytearray, timestamp: float) -> None:
-        self.frames.put(Frame(can_id, bytes(data), self.now()))
+        self.frames.put((can_id, bytes(data)))
 
     # --- frames out ----------------------------------------------------------------------
     def send(self, cob_id: int, data: bytes) -> None:
@@ -196,10 +198,12 @@ class Cia402Bus:
         """The next received frame within ``timeout_s`` (0: only a queued one), or None."""
         try:
             if timeout_s <= 0.0:
-                return self.frames.get_nowait()
-            return self.frames.get(timeout=timeout_s)
+                cob_id, data = self.frames.get_nowait()
+            else:
+                cob_id, data = self.frames.get(timeout=timeout_s)
         except queue.Empty:
             return None
+        return Frame(cob_id, data, self.now())
 
     # --- SDO -------------------------------------------------------------------------------
     def read(self, node_id: int, index: int, subindex: int = 0) -> int:
