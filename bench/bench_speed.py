@@ -5,7 +5,10 @@
 
 - ``scalar``: ``run_scenario`` (what ``rtloop casestudy`` runs) and ``rtloop run --stepped``'s
   session on ``sim://`` against the inline plain-Python loop of ``bench/inline_reference.py``,
-  each the best of interleaved repeats (goals 0.7x and 0.5x);
+  each the best of interleaved repeats (goals 0.7x and 0.5x). The session runs twice: on the
+  default Python plant and with ``integrator=compiled`` (the plant's RK4 step compiled, the
+  loop, HAL, law and log in Python), beside what the compiled step costs to set up in a
+  fresh process and the simulated duration from which it pays;
 - ``batch``: ``control.batch`` at M = 100, 1000, 10000, simulated s per wall s and per CPU s
   of this process (goal >= 2000 at M >= 1000), and as a multiple of the scalar path; beside
   it ``numpy_rk4_ns``, what one RK4 plant step costs per scenario as NumPy column
@@ -18,6 +21,8 @@ The machine is shared: every figure is a best of repeats, and the ratios are wha
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 from typing import Any
@@ -27,9 +32,10 @@ import numpy as np
 from bench.inline_reference import apd_fig4
 from rtloop.control.batch import BatchScenarios, simulate_batch
 from rtloop.control.casestudy import SCENARIOS, initial_offset_rad, run_scenario
-from rtloop.control.config import load_config
+from rtloop.control.config import Config, load_config
 from rtloop.control.factory import make_regulator
 from rtloop.control.sweep import SweepSpec, parse_axis
+from rtloop.control.tomei3 import Tomei3
 from rtloop.hal.adapter import ArmAdapter
 from rtloop.hal.loop import LoopSettings
 from rtloop.hal.session import RunSpec, run_session
@@ -38,6 +44,7 @@ from rtloop.tools.sweep import execute
 
 DURATION_S = 5.0
 URL = "sim://tomei3?payload_kg=0&initial_error_mm=412"
+URL_COMPILED = URL + "&integrator=compiled"
 SWEEP = SweepSpec("apd", (parse_axis("gamma=0.001:10:20:log"),
                           parse_axis("initial_error_mm=1:700:20:log")),
                   fixed={"payload_kg": 0.0, "duration_s": 20.0})
@@ -55,13 +62,25 @@ def _best(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, float
     return best
 
 
-def _stepped_run() -> None:
-    config = load_config()
+def _stepped_run(config: Config, url: str = URL) -> None:
+    """``rtloop run --stepped --hal URL --controller apd``'s session, the configuration loaded
+    (as ``run_scenario`` is handed it)."""
     ctrl = make_regulator("apd", config, true_payload_kg=0.0)
     adapter = ArmAdapter(config.controller.setpoint_rad, config.robot.params.link_lengths_m)
-    spec = RunSpec(URL, LoopSettings(config.simulation.period_s, DURATION_S), stepped=True,
+    spec = RunSpec(url, LoopSettings(config.simulation.period_s, DURATION_S), stepped=True,
                    device="arm", plant=arm_from_config(config), config=config)
     run_session(spec, ctrl, adapter)
+
+
+def _compiled_setup_s() -> float:
+    """What ``integrator=compiled`` adds to configure() in a fresh process: numba's import
+    and the kernel's load from its cache (best of 3)."""
+    code = ("import time; from rtloop.control.tomei3 import Tomei3; a = Tomei3(0.0); "
+            "t = time.perf_counter(); a.compiled_step(); print(time.perf_counter() - t)")
+    Tomei3(0.0).compiled_step()  # compiled and cached, if it was not yet
+    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           check=True) for _ in range(3)]
+    return min(float(r.stdout) for r in runs)
 
 
 def scalar() -> dict[str, Any]:
@@ -73,18 +92,29 @@ def scalar() -> dict[str, Any]:
     rows = apd_fig4(q_init, q0, 1.0)
     result, _ = run_scenario(config, fig4, "apd", 1.0)
     same = float(np.abs(np.array(rows)[:, 1:4] - result.q_rad).max())
+    setup_s = _compiled_setup_s()
     t = _best({"inline": lambda: apd_fig4(q_init, q0, DURATION_S),
                "run_scenario": lambda: run_scenario(config, fig4, "apd", DURATION_S),
-               "stepped_sim": _stepped_run}, 7)
+               "stepped_sim": lambda: _stepped_run(config),
+               "stepped_compiled": lambda: _stepped_run(config, URL_COMPILED)}, 7)
+    saved_per_sim_s = (t["stepped_sim"] - t["stepped_compiled"]) / DURATION_S
     return {
         "inline_sim_s_per_wall_s": DURATION_S / t["inline"],
         "run_scenario_sim_s_per_wall_s": DURATION_S / t["run_scenario"],
         "stepped_sim_s_per_wall_s": DURATION_S / t["stepped_sim"],
+        "stepped_compiled_sim_s_per_wall_s": DURATION_S / t["stepped_compiled"],
         "inline_us_per_step": t["inline"] / (DURATION_S * 1e3) * 1e6,
+        "stepped_us_per_step": t["stepped_sim"] / (DURATION_S * 1e3) * 1e6,
+        "stepped_compiled_us_per_step": t["stepped_compiled"] / (DURATION_S * 1e3) * 1e6,
         "run_scenario_ratio": t["inline"] / t["run_scenario"],
         "stepped_ratio": t["inline"] / t["stepped_sim"],
+        "stepped_compiled_ratio": t["inline"] / t["stepped_compiled"],
+        "compiled_setup_s": setup_s,
+        "compiled_pays_from_sim_s": (setup_s / saved_per_sim_s if saved_per_sim_s > 0
+                                     else None),
         "goal_run_scenario_ratio_ge_0.7": t["inline"] / t["run_scenario"] >= 0.7,
         "goal_stepped_ratio_ge_0.5": t["inline"] / t["stepped_sim"] >= 0.5,
+        "goal_stepped_compiled_ratio_ge_0.5": t["inline"] / t["stepped_compiled"] >= 0.5,
         "max_abs_q_diff_inline_vs_run_scenario_rad": same,
     }
 

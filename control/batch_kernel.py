@@ -1,4 +1,5 @@
-"""The compiled inner loop of ``control.batch``: one scenario's closed loop in floats.
+"""The compiled inner loop of ``control.batch``: one scenario's closed loop in floats; and
+the one RK4 step of eq. (36) the simulated plant takes (``rk4_step3``).
 
 NumPy over columns (one array op per formula term, the scenarios as columns) reaches 450-560
 ns per scenario-step for the RK4 plant alone on the development machine (``bench_speed``,
@@ -44,15 +45,52 @@ def _acc_trig(th: np.ndarray, f: np.ndarray, c2: float, s2: float, c3: float, s3
     d3_22 = -a4 * s3
     d3_23 = -a7 * s3
     b2c23 = b2 * c23
-    r1 = u1 - qd1 * (d2_11 * qd2 + d3_11 * qd3) - f[0] * qd1
+    # the viscous friction is taken from u first, as tomei3's with_friction does
+    u1, u2, u3 = u1 - f[0] * qd1, u2 - f[1] * qd2, u3 - f[2] * qd3
+    r1 = u1 - qd1 * (d2_11 * qd2 + d3_11 * qd3)
     r2 = (u2 - qd3 * (d3_22 * qd2 + d3_23 * qd3) + 0.5 * d2_11 * qd1 * qd1
-          - b1 * c2 - b2c23 - f[1] * qd2)
-    r3 = u3 + 0.5 * (d3_11 * qd1 * qd1 + d3_22 * qd2 * qd2) - b2c23 - f[2] * qd3
+          - b1 * c2 - b2c23)
+    r3 = u3 + 0.5 * (d3_11 * qd1 * qd1 + d3_22 * qd2 * qd2) - b2c23
     m22 = a5 + a4 * c3
     m23 = a6 + a7 * c3
     det = m22 * a8 - m23 * m23
     return ((r1 / (a1 + a2 * c2 * c2 + a3 * c23 * c23 + a4 * c2 * c23),
              (a8 * r2 - m23 * r3) / det, (m22 * r3 - m23 * r2) / det))
+
+
+@njit(cache=True, inline="always")
+def _rk4_rest(th: np.ndarray, f: np.ndarray, x1: float, x2: float, x3: float, v1: float,
+              v2: float, v3: float, u1: float, u2: float, u3: float, h: float, a1: float,
+              a2: float, a3: float) -> tuple[tuple[float, float, float],
+                                             tuple[float, float, float]]:
+    """``dynamics.rk4_step3`` once the first stage's acceleration (a1, a2, a3) is known:
+    the three other stages and the step, in the same order of operations. (q1 does not
+    enter eq. (36): the stages' positions of joint 1 are not formed.)"""
+    k = 0.5 * h
+    w1, w2, w3 = v1 + k * a1, v2 + k * a2, v3 + k * a3
+    b1, b2, b3 = _acc(th, f, x2 + k * v2, x3 + k * v3, w1, w2, w3, u1, u2, u3)
+    y1, y2, y3 = v1 + k * b1, v2 + k * b2, v3 + k * b3
+    c1, c2, c3 = _acc(th, f, x2 + k * w2, x3 + k * w3, y1, y2, y3, u1, u2, u3)
+    z1, z2, z3 = v1 + h * c1, v2 + h * c2, v3 + h * c3
+    d1, d2, d3 = _acc(th, f, x2 + h * y2, x3 + h * y3, z1, z2, z3, u1, u2, u3)
+    s = h / 6.0
+    return ((x1 + s * (v1 + 2.0 * (w1 + y1) + z1), x2 + s * (v2 + 2.0 * (w2 + y2) + z2),
+             x3 + s * (v3 + 2.0 * (w3 + y3) + z3)),
+            (v1 + s * (a1 + 2.0 * (b1 + c1) + d1), v2 + s * (a2 + 2.0 * (b2 + c2) + d2),
+             v3 + s * (a3 + 2.0 * (b3 + c3) + d3)))
+
+
+@njit(cache=True)
+def rk4_step3(th: np.ndarray, f: np.ndarray, x1: float, x2: float, x3: float, v1: float,
+              v2: float, v3: float, u1: float, u2: float, u3: float,
+              h: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """One RK4 step of eq. (36) with u held, compiled: ``dynamics.rk4_step3`` with
+    ``Tomei3.acceleration3`` (parameters ``th`` = a1..a8, b1, b2 and viscous friction
+    ``f``), the same operations in the same order, so the same result to the bit. What the
+    simulated plant steps with (``Tomei3.compiled_step``): 0.9 us a call against 5.8 us in
+    Python, on the development machine."""
+    a1, a2, a3 = _acc(th, f, x2, x3, v1, v2, v3, u1, u2, u3)
+    return _rk4_rest(th, f, x1, x2, x3, v1, v2, v3, u1, u2, u3, h, a1, a2, a3)
 
 
 @njit(cache=True, inline="always")
@@ -190,24 +228,9 @@ def run_batch(code: int, steps: int, h: float, q_init: np.ndarray, qd_init: np.n
                 if not ((f3 == -1 and e3 > 0.0) or (f3 == 1 and e3 < 0.0)):
                     i3 = i3 + e3 * h
             # RK4 over the period, u held (dynamics.rk4_step3)
-            k2 = 0.5 * h
             a1, a2, a3 = _acc_trig(th, friction, c2, s2, c3, s3, v1, v2, v3, u1, u2, u3)
-            w1, w2, w3 = v1 + k2 * a1, v2 + k2 * a2, v3 + k2 * a3
-            b1, b2, b3 = _acc(th, friction, x2 + k2 * v2, x3 + k2 * v3, w1, w2, w3,
-                              u1, u2, u3)
-            z1, z2, z3 = v1 + k2 * b1, v2 + k2 * b2, v3 + k2 * b3
-            c1, c2_, c3_ = _acc(th, friction, x2 + k2 * w2, x3 + k2 * w3, z1, z2, z3,
-                                u1, u2, u3)
-            o1, o2, o3 = v1 + h * c1, v2 + h * c2_, v3 + h * c3_
-            d1, d2, d3 = _acc(th, friction, x2 + h * z2, x3 + h * z3, o1, o2, o3,
-                              u1, u2, u3)
-            s6 = h / 6.0
-            x1, x2, x3 = (x1 + s6 * (v1 + 2.0 * (w1 + z1) + o1),
-                          x2 + s6 * (v2 + 2.0 * (w2 + z2) + o2),
-                          x3 + s6 * (v3 + 2.0 * (w3 + z3) + o3))
-            v1, v2, v3 = (v1 + s6 * (a1 + 2.0 * (b1 + c1) + d1),
-                          v2 + s6 * (a2 + 2.0 * (b2 + c2_) + d2),
-                          v3 + s6 * (a3 + 2.0 * (b3 + c3_) + d3))
+            (x1, x2, x3), (v1, v2, v3) = _rk4_rest(th, friction, x1, x2, x3, v1, v2, v3,
+                                                  u1, u2, u3, h, a1, a2, a3)
         diverged_at[j] = diverged
         ok = math.isnan(diverged)
         for i in range(nthr):

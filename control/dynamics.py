@@ -9,8 +9,9 @@ controller never runs inside the right-hand side.
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import partial
 
-from rtloop.control.robot import Acceleration3, RobotModel, Vector
+from rtloop.control.robot import Acceleration3, RobotModel, Step3, Vector
 
 
 def rk4_step(model: RobotModel, q: Vector, qd: Vector, u: Vector,
@@ -69,6 +70,18 @@ def rk4_step3(acc: Acceleration3, q: Vector, qd: Vector, u: Vector,
         (v1 + s * (a1 + 2.0 * (b1 + c1) + d1), v2 + s * (a2 + 2.0 * (b2 + c2) + d2),
          v3 + s * (a3 + 2.0 * (b3 + c3) + d3)),
     )
+
+
+def step3_of(model: RobotModel, compiled: bool = False) -> Step3 | None:
+    """One RK4 step of a 3-joint model's closed form, ``(q, qd, u, h) -> (q, qd)``; None when
+    it has none (then ``rk4_step``). ``compiled``: the model's compiled step where it has one
+    (``Tomei3.compiled_step``, the same result to the bit), else this Python one."""
+    if compiled:
+        step: Step3 | None = getattr(model, "compiled_step", lambda: None)()
+        if step is not None:
+            return step
+    acc3 = model.three_joint_acceleration() if model.n == 3 else None
+    return None if acc3 is None else partial(rk4_step3, acc3)
 
 
 Integrator = Callable[[Vector, Vector, Vector], tuple[Vector, Vector]]

@@ -24,6 +24,8 @@ Matrix = tuple[tuple[float, ...], ...]
 #: qdd of a 3-joint arm from (q1, q2, q3, qd1, qd2, qd3, u1, u2, u3), each a float
 Acceleration3 = Callable[[float, float, float, float, float, float, float, float, float],
                          tuple[float, float, float]]
+#: one integration step of a 3-joint arm: (q, qd, u held, h) -> (q, qd) at t + h
+Step3 = Callable[[Vector, Vector, Vector, float], tuple[Vector, Vector]]
 
 
 class RobotModel(ABC):

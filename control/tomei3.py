@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from rtloop.control.robot import Acceleration3, Matrix, RobotModel, Vector
+from rtloop.control.robot import Acceleration3, Matrix, RobotModel, Step3, Vector
 
 # Table I, payload 0 kg and 5 kg (a1..a8).
 TABLE_I_A_0KG: Vector = (23.380, 9.2063, 2.4515, 5.4000, 82.399, 2.6274, 2.7000, 25.779)
@@ -137,6 +137,24 @@ class Tomei3(RobotModel):
 
     def three_joint_acceleration(self) -> Acceleration3:
         return self.acceleration3
+
+    def compiled_step(self) -> Step3:
+        """``dynamics.rk4_step3`` of this arm, compiled (``control.batch_kernel.rk4_step3``):
+        the same operations, the same (q, qd) to the bit, in a sixth of the time. What the
+        simulated plant of ``sim://`` steps with; importing numba and loading (or, the first
+        time, compiling) the kernel is paid here, once."""
+        from rtloop.control.batch_kernel import rk4_step3
+
+        th, f = np.array(self.theta, dtype=float), np.array(self.friction, dtype=float)
+
+        def step(q: Vector, qd: Vector, u: Vector, h: float) -> tuple[Vector, Vector]:
+            x1, x2, x3 = q
+            v1, v2, v3 = qd
+            u1, u2, u3 = u
+            out: tuple[Vector, Vector] = rk4_step3(th, f, x1, x2, x3, v1, v2, v3, u1, u2, u3, h)
+            return out
+        step((0.0,) * 3, (0.0,) * 3, (0.0,) * 3, 1e-3)  # loaded (or compiled) now, not later
+        return step
 
     # --- parameter regressor for the tracking laws ------------------------------------
     def regressor(self, q: Vector, qd: Vector, qd_r: Vector, qdd_r: Vector) -> Matrix:

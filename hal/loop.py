@@ -73,7 +73,7 @@ from rtloop.hal.records import (
     Measurement,
     PlantShape,
 )
-from rtloop.hal.loop_rows import ARM_FIELDS, ArmRows
+from rtloop.hal.loop_rows import ArmRows, fits
 from rtloop.hal.recorder import Field, Recorder
 
 
@@ -341,8 +341,7 @@ class ControlLoop:
         """How the loop records a row: an arm's ``ArmRows`` (index writes resolved once per
         chunk), else ``_record``, which serves every device. Same rows either way."""
         shape, rec, extras = self.backend.shape, self.recorder, self.adapter.extras
-        if (isinstance(shape, PlantShape) and shape.n_joints
-                and all(f in rec.fields for f in (*ARM_FIELDS, *extras))):
+        if isinstance(shape, PlantShape) and shape.n_joints and fits(rec, extras):
             return ArmRows(rec, shape.n_joints, extras, self.t0_s).write
 
         def record(k: int, m: Any, deadline_s: float, lateness_s: float, dt: float,
@@ -353,6 +352,9 @@ class ControlLoop:
         return record
 
     def _cycles(self, r: LoopResult) -> None:
+        """Run the cycles into ``r``. What changes at every cycle (the count, the command
+        written, the wake-up time a divergence is dated by) is kept in locals and stored in
+        ``r`` and ``self._t_s`` once, on the way out, whatever the way."""
         b, clock, ctrl, ad = self.backend, self.clock, self.controller, self.adapter
         s, stop = self.settings, self.stop
         h, last, max_stale, max_age = s.period_s, s.last_cycle, s.max_stale_cycles, s.max_age_s
@@ -362,74 +364,81 @@ class ControlLoop:
         to_controller, to_command, extra_values = (ad.to_controller, ad.to_command,
                                                    ad.extra_values)
         command = b.shape.zero_command()
+        written: AnyCommand | None = None
         state: Any = None
-        stale_run = 0
+        stale_run = cycles = 0
         every = max(1, int(round(s.progress_every_s / h)) if clock.paced
                     else (last or 10_000) // 100 or 1)
-        t0 = self.t0_s = now()
+        t0 = self.t0_s = wake = now()
         record = self._row_writer()
         prev_wake = math.nan
         k = 0
-        while True:
-            if stop.outcome is not None:
-                r.outcome, r.message = stop.outcome, stop.message
-                return
-            deadline = t0 + k * h
-            sleep_until(deadline)
-            wake = now()
+        try:
+            while True:
+                if stop.outcome is not None:
+                    r.outcome, r.message = stop.outcome, stop.message
+                    return
+                deadline = t0 + k * h
+                sleep_until(deadline)
+                wake = now()
+                p0 = perf()
+                try:
+                    m = read()
+                except HalTimeoutError:
+                    m = None
+                p1 = perf()
+                measured = wake - prev_wake  # NaN on the first cycle: no wake-up before it
+                prev_wake = wake
+                fresh = m is not None and m.fresh
+                if fresh and check_age and getattr(m, "age_s", 0.0) > max_age:
+                    fresh = False                        # too old to act on: a stale cycle
+                    r.old_samples += 1
+                if fresh:
+                    assert m is not None
+                    stale_run = 0
+                    x = to_controller(m)
+                    if state is None:
+                        state = ctrl.initial_state(x)
+                    extras = extra_values(ctrl, state)
+                    out, state = step(state, x, h)
+                    command = to_command(out)
+                else:
+                    stale_run += 1
+                    r.stale_cycles += 1
+                    extras = extra_values(ctrl, state)
+                    if stale_run >= max_stale:
+                        r.outcome = Outcome.STALE
+                        r.message = (f"stopped: {stale_run} consecutive stale measurements "
+                                     f"(max_stale_cycles = {max_stale}) at "
+                                     f"t = {wake - t0:.3f} s")
+                        return
+                p2 = perf()
+                write(command)
+                written = command
+                p3 = perf()
+                record(k, m, deadline - t0, wake - deadline, h, measured, p0, p1, p2, p3,
+                       command, extras)
+                cycles += 1
+                if last is not None and k >= last:
+                    r.outcome, r.message = Outcome.COMPLETED, f"completed {cycles} cycles"
+                    return
+                if progress is not None and k % every == 0:
+                    progress(k / last if last else math.nan)
+                k += 1
+                t = now()
+                if t > t0 + k * h:
+                    r.overruns += 1
+                    k_next = int((t - t0) / h)  # the newest past deadline runs now, late
+                    r.skipped_deadlines += k_next - k
+                    k = k_next
+                    if last is not None and k > last:
+                        r.outcome, r.message = Outcome.COMPLETED, f"completed {cycles} cycles"
+                        return
+        finally:
+            r.cycles = cycles
+            if written is not None:
+                r.last_command = written
             self._t_s = wake - t0
-            p0 = perf()
-            try:
-                m = read()
-            except HalTimeoutError:
-                m = None
-            p1 = perf()
-            measured = wake - prev_wake  # NaN on the first cycle: no wake-up before it
-            prev_wake = wake
-            fresh = m is not None and m.fresh
-            if fresh and check_age and getattr(m, "age_s", 0.0) > max_age:
-                fresh = False                        # too old to act on: a stale cycle
-                r.old_samples += 1
-            if fresh:
-                assert m is not None
-                stale_run = 0
-                x = to_controller(m)
-                if state is None:
-                    state = ctrl.initial_state(x)
-                extras = extra_values(ctrl, state)
-                out, state = step(state, x, h)
-                command = to_command(out)
-            else:
-                stale_run += 1
-                r.stale_cycles += 1
-                extras = extra_values(ctrl, state)
-                if stale_run >= max_stale:
-                    r.outcome = Outcome.STALE
-                    r.message = (f"stopped: {stale_run} consecutive stale measurements "
-                                 f"(max_stale_cycles = {max_stale}) at t = {wake - t0:.3f} s")
-                    return
-            p2 = perf()
-            write(command)
-            r.last_command = command
-            p3 = perf()
-            record(k, m, deadline - t0, wake - deadline, h, measured, p0, p1, p2, p3, command,
-                   extras)
-            r.cycles += 1
-            if last is not None and k >= last:
-                r.outcome, r.message = Outcome.COMPLETED, f"completed {r.cycles} cycles"
-                return
-            if progress is not None and k % every == 0:
-                progress(k / last if last else math.nan)
-            k += 1
-            t = now()
-            if t > t0 + k * h:
-                r.overruns += 1
-                k_next = int((t - t0) / h)  # the newest past deadline runs now, late
-                r.skipped_deadlines += k_next - k
-                k = k_next
-                if last is not None and k > last:
-                    r.outcome, r.message = Outcome.COMPLETED, f"completed {r.cycles} cycles"
-                    return
 
 
 def _fmt_command(command: AnyCommand) -> str:

@@ -4,6 +4,11 @@ The loop writes row ``i`` of the current chunk's arrays and calls ``commit()``; 
 chunk is full it is appended to ``chunks`` (never touched again) and a fresh one, allocated
 in advance, takes its place. ``arrays()`` concatenates everything recorded so far.
 
+A chunk is one numpy record array, a row's fields side by side (``row_dtype``, packed), and
+``cur`` / ``chunks`` hold each field as a view of it: a writer may fill row ``i`` field by
+field (``cur[name][i] = v``) or all at once, as bytes ``row_dtype.itemsize * i`` onwards of
+``cur_bytes`` (what ``hal.loop_rows.ArmRows`` packs with one ``struct.pack_into``).
+
 The log writer thread reads with ``rows_since(start)``: every committed row, including those of
 the chunk being filled, so what a flush writes is not limited to whole chunks (the loss on a
 crash is the flush interval, not a chunk). A row is committed once ``row`` has moved past it,
@@ -17,7 +22,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
-from typing import Any
 
 import numpy as np
 
@@ -35,42 +39,42 @@ class Recorder:
         self.chunks: list[dict[str, np.ndarray]] = []
         self.row = 0
         self._swaps = 0  # odd while a full chunk is being replaced (see the module docstring)
-        self.cur = self._allocate()
-        self._spare = self._allocate()
+        #: one row: the fields in order, packed (no padding between them)
+        self.row_dtype = np.dtype([(name, dtype, shape) for name, (shape, dtype)
+                                   in self.fields.items()])
+        self._cur_rows, self._spare_rows = self._allocate(), self._allocate()
+        self.cur = self._views(self._cur_rows)
 
-    def _allocate(self) -> dict[str, np.ndarray]:
-        out = {}
-        for name, (shape, dtype) in self.fields.items():
-            a = np.empty((self.chunk_rows, *shape), dtype=dtype)
-            if a.dtype.kind == "f":
-                a.fill(np.nan)
-            out[name] = a
-        return out
+    def _allocate(self) -> np.ndarray:
+        """A fresh chunk's record array, every float NaN (an unwritten row is no data)."""
+        rows = np.zeros(self.chunk_rows, dtype=self.row_dtype)
+        for name in self.fields:
+            if rows.dtype[name].base.kind == "f":
+                rows[name] = np.nan
+        return rows
+
+    def _views(self, rows: np.ndarray) -> dict[str, np.ndarray]:
+        return {name: rows[name] for name in self.fields}
 
     def commit(self) -> bool:
         """Finish the current row; True when that filled the chunk and a fresh one took its
-        place (``cur`` and its ``flat_views`` are new)."""
+        place (``cur`` and ``cur_bytes`` are new)."""
         self.row += 1
         if self.row != self.chunk_rows:
             return False
         self._swaps += 1
         self.chunks.append(self.cur)
-        self.cur, self._spare = self._spare, self._allocate()
+        self._cur_rows, self._spare_rows = self._spare_rows, self._allocate()
+        self.cur = self._views(self._cur_rows)
         self.row = 0
         self._swaps += 1
         return True
 
-    def flat_views(self) -> dict[str, Any]:
-        """The current chunk's arrays as flat memoryviews of their elements, for a writer that
-        fills a row element by element: field ``f`` of shape (n,) at row ``i`` is elements
-        ``n i .. n i + n - 1``. An index write through a memoryview costs half of one into a
-        numpy array (no scalar conversion through numpy), and the arrays see it at once.
-        (Typed Any: typeshed has a memoryview's items as ints, these hold floats too.)"""
-        views: dict[str, Any] = {}
-        for name, a in self.cur.items():
-            raw: Any = a.reshape(-1).data.cast("B")
-            views[name] = raw.cast(a.dtype.char)
-        return views
+    @property
+    def cur_bytes(self) -> memoryview:
+        """The current chunk as writable bytes: row ``i`` is ``row_dtype.itemsize`` bytes from
+        ``row_dtype.itemsize * i``, its fields packed in order (``struct`` format ``<``)."""
+        return self._cur_rows.data.cast("B")
 
     @property
     def rows(self) -> int:

@@ -20,7 +20,9 @@ model to the navigator.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from rtloop.agv.heads import HeadSample as HeadSample  # re-exported: its old home
 from rtloop.agv.heads import check_head_sample
@@ -54,7 +56,7 @@ def _check_wheels(name: str, values: tuple[float, ...]) -> None:
     _check_finite(name, values)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, init=False)
 class Measurement:
     """One sample of the arm.
 
@@ -73,22 +75,53 @@ class Measurement:
     sequence: int = 0
     age_s: float = math.nan
 
-    def __post_init__(self) -> None:
-        p, v = self.position_rad, self.velocity_rad_s
-        if len(p) == len(v) and math.isfinite(self.stamp_s + sum(p) + sum(v)):
-            return  # the common case in one test; the checks below name what is wrong
-        _check_stamp(self.stamp_s)
-        if len(self.position_rad) != len(self.velocity_rad_s):
-            raise HalConfigError(
-                f"position_rad has {len(self.position_rad)} entries and velocity_rad_s "
-                f"{len(self.velocity_rad_s)}: expected one of each per joint")
-        _check_finite("position_rad", self.position_rad)
-        _check_finite("velocity_rad_s", self.velocity_rad_s)
+    def __init__(self, stamp_s: float, position_rad: tuple[float, ...],
+                 velocity_rad_s: tuple[float, ...], fresh: bool = True, sequence: int = 0,
+                 age_s: float = math.nan) -> None:
+        # Built at every cycle: validated in one test for the common case, and set through
+        # the slots (see _slot_setters) as a frozen dataclass's own __init__ would.
+        if not (len(position_rad) == len(velocity_rad_s)
+                and math.isfinite(stamp_s + sum(position_rad) + sum(velocity_rad_s))):
+            _check_joint_state(stamp_s, position_rad, velocity_rad_s)
+        _set_stamp(self, stamp_s)
+        _set_position(self, position_rad)
+        _set_velocity(self, velocity_rad_s)
+        _set_fresh(self, fresh)
+        _set_sequence(self, sequence)
+        _set_age(self, age_s)
 
     def stale_copy(self) -> Measurement:
         """This sample repeated for a cycle without a new one (``fresh`` False)."""
         return Measurement(self.stamp_s, self.position_rad, self.velocity_rad_s, False,
                            self.sequence, self.age_s)
+
+
+def _check_joint_state(stamp_s: float, position_rad: tuple[float, ...],
+                       velocity_rad_s: tuple[float, ...]) -> None:
+    """Raise naming what is wrong with a Measurement's fields (the slow path)."""
+    _check_stamp(stamp_s)
+    if len(position_rad) != len(velocity_rad_s):
+        raise HalConfigError(
+            f"position_rad has {len(position_rad)} entries and velocity_rad_s "
+            f"{len(velocity_rad_s)}: expected one of each per joint")
+    _check_finite("position_rad", position_rad)
+    _check_finite("velocity_rad_s", velocity_rad_s)
+
+
+def _slot_setters(cls: type, *names: str) -> tuple[Callable[[Any, Any], None], ...]:
+    """The ``__set__`` of each named slot of ``cls``.
+
+    ``Measurement`` and ``Command`` are built at every cycle of a loop; a frozen dataclass's
+    generated ``__init__`` sets each field through ``object.__setattr__``, which costs three
+    times a slot's own setter. Their ``__init__`` sets the slots directly: the record is the
+    same frozen dataclass (assignment still raises ``FrozenInstanceError``).
+    """
+    return tuple(getattr(cls, n).__set__ for n in names)
+
+
+(_set_stamp, _set_position, _set_velocity, _set_fresh, _set_sequence,
+ _set_age) = _slot_setters(Measurement, "stamp_s", "position_rad", "velocity_rad_s", "fresh",
+                           "sequence", "age_s")
 
 
 @dataclass(frozen=True, slots=True)
@@ -143,19 +176,23 @@ class AgvMeasurement:
                               self.heads, self.range_m, False, self.sequence, self.age_s)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, init=False)
 class Command:
     """One command to the arm. torque_nm: joint torque set points, N m, one per joint."""
 
     torque_nm: tuple[float, ...] = ()
 
-    def __post_init__(self) -> None:
-        if not math.isfinite(sum(self.torque_nm)):  # _check_finite's first test, in line
-            _check_finite("torque_nm", self.torque_nm)
+    def __init__(self, torque_nm: tuple[float, ...] = ()) -> None:
+        if not math.isfinite(sum(torque_nm)):  # _check_finite's first test, in line
+            _check_finite("torque_nm", torque_nm)
+        _set_torque(self, torque_nm)  # as Measurement's (see _slot_setters)
 
     @property
     def is_zero(self) -> bool:
         return not any(self.torque_nm)
+
+
+(_set_torque,) = _slot_setters(Command, "torque_nm")
 
 
 @dataclass(frozen=True, slots=True)

@@ -19,6 +19,11 @@ Grammar::
                         the last sample with fresh=false ...
       stale_cycles      ... for this many reads, 0 = for ever (default 0)
       fail_at_s         fault injection: reads raise HalConnectionError from this time
+      integrator        python (default) or compiled: the RK4 step of eq. (36) as Python or
+                        as its compiled kernel (Tomei3.compiled_step). The same numbers to the
+                        bit; compiled integrates six times faster and costs about 0.4 s at
+                        configure() (numba's import and the kernel's load), so it pays for
+                        runs of more than about a minute of simulated time at 1 kHz
 
     The bench (``firmware_sim.bench_plant``; each absent by default, and with none given the
     plant is exactly the rigid arm above; times from configure()):
@@ -84,9 +89,10 @@ GRAMMAR = ("sim://tomei3[?payload_kg=KG][&q_init=RAD,RAD,RAD | &initial_error_mm
            "[&stale_at_s=S[&stale_cycles=N]][&fail_at_s=S][&coulomb_nm=NM,NM,NM]"
            "[&disturbance_nm=NM,NM,NM[&disturbance_at_s=S][&disturbance_for_s=S]]"
            "[&payload_change_kg=KG[&payload_change_at_s=S]][&qd_init=RAD_S,RAD_S,RAD_S]"
-           "[&lag_s=S][&velocity_filter_hz=HZ]")
+           "[&lag_s=S][&velocity_filter_hz=HZ][&integrator=python|compiled]")
 MODELS = ("tomei3",)
 PAPER_SETPOINT_RAD = (0.0, math.pi / 4, -math.pi / 2)  # Section VI: q0 = (0, pi/4, -pi/2)
+INTEGRATORS = ("python", "compiled")
 
 
 @dataclass(frozen=True)
@@ -149,6 +155,7 @@ class SimSettings:
     bench: BenchEffects = field(default_factory=BenchEffects)
     qd_init_rad_s: tuple[float, ...] | None = None
     velocity_filter_hz: float | None = None
+    integrator: str = "python"
 
     @property
     def description(self) -> str:
@@ -201,7 +208,14 @@ class SimBackend(Backend):
             bench=_bench_effects(o),
             qd_init_rad_s=o.vector("qd_init", 3, "rad/s"),
             velocity_filter_hz=o.number("velocity_filter_hz", None, 1e-3, 1e6, "Hz"),
+            integrator=o.text("integrator") or "python",
         )
+        if s.integrator not in INTEGRATORS:
+            raise o.error(f"integrator={s.integrator!r}: expected one of {list(INTEGRATORS)}")
+        if s.integrator == "compiled" and s.bench.active:
+            raise o.error("integrator=compiled steps the rigid arm; the bench options "
+                          "(coulomb_nm, disturbance_nm, payload_change_kg, lag_s) integrate "
+                          "in Python: leave integrator out")
         o.finish()
         return s
 
@@ -221,6 +235,7 @@ class SimBackend(Backend):
         self._filter_state: FilterState | None = None
         self._last: Measurement | None = None
         self._ideal_sensor = False
+        self._injecting = False  # a URL fault to inject (fail_at_s, stale_at_s)
         self._t_configure = 0.0
         self._stale_reads = 0
         self._sequence = 0
@@ -247,7 +262,8 @@ class SimBackend(Backend):
             self.plant = BenchPlant(model, q_init, step, self._t_configure, s.bench, arm.plant,
                                     s.qd_init_rad_s)
         else:  # exactly today's rigid arm
-            self.plant = ArmPlant(model, q_init, step, self._t_configure, s.qd_init_rad_s)
+            self.plant = ArmPlant(model, q_init, step, self._t_configure, s.qd_init_rad_s,
+                                  compiled=s.integrator == "compiled")
         noise_rad_s = 0.0 if s.velocity_filter_hz else s.noise_rad_s
         self._sensor = JointSensor(3, s.counts_per_rev, s.noise_rad, noise_rad_s, s.seed)
         self._velocity_filter = (None if s.velocity_filter_hz is None
@@ -255,6 +271,7 @@ class SimBackend(Backend):
         #: no quantisation, no noise, no filter: a sample is the plant's state itself
         self._ideal_sensor = not (s.counts_per_rev or s.noise_rad or noise_rad_s
                                   or self._velocity_filter is not None)
+        self._injecting = s.fail_at_s is not None or s.stale_at_s is not None
         self._filter_state = None
         self._last = None
         self._stale_reads = 0
@@ -287,10 +304,29 @@ class SimBackend(Backend):
         self.plant = None
 
     def _read(self) -> Measurement:
-        plant, sensor = self.plant, self._sensor
-        assert plant is not None and sensor is not None
+        plant = self.plant
+        assert plant is not None
         now = self.clock.now()
-        self._advance(plant, now)
+        try:  # _advance, in line: this runs at every cycle
+            plant.advance_to(now)
+        except DivergedError as exc:
+            raise HalDivergedError(f"{self.description}: {exc.divergence}",
+                                   exc.divergence) from exc
+        if self._injecting:
+            stale = self._injected_fault(now)
+            if stale is not None:
+                return stale
+        if self._ideal_sensor:  # the plant's state as it is, which the plant range-checked
+            q, qd = plant.q, plant.qd
+        else:
+            q, qd = self._sense(now, plant)
+        self._sequence += 1
+        self._last = m = Measurement(now, q, qd, True, self._sequence)  # fresh, numbered
+        return m
+
+    def _injected_fault(self, now: float) -> Measurement | None:
+        """The URL's injected faults at ``now``: a link loss raises, a stale read is the last
+        sample repeated; None when neither acts."""
         since = now - self._t_configure
         s = self.settings
         if s.fail_at_s is not None and since >= s.fail_at_s:
@@ -300,21 +336,22 @@ class SimBackend(Backend):
             if s.stale_cycles == 0 or self._stale_reads < s.stale_cycles:
                 self._stale_reads += 1
                 return self._last.stale_copy()
-        if self._ideal_sensor:  # the plant's state as it is
-            q, qd = plant.q, plant.qd
-        else:
-            q, qd = sensor.measure(plant.q, plant.qd)
-            if self._velocity_filter is not None:  # the drive differentiates its encoder
-                f = self._filter_state
-                f = (self._velocity_filter.initial_state(now, q) if f is None
-                     else self._velocity_filter.step(f, now, q))
-                self._filter_state, qd = f, f.velocity_rad_s
+        return None
+
+    def _sense(self, now: float, plant: ArmPlant) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """(q, qd) as the imperfect sensor measures the plant: quantised, noisy, filtered."""
+        sensor = self._sensor
+        assert sensor is not None
+        q, qd = sensor.measure(plant.q, plant.qd)
+        if self._velocity_filter is not None:  # the drive differentiates its encoder
+            f = self._filter_state
+            f = (self._velocity_filter.initial_state(now, q) if f is None
+                 else self._velocity_filter.step(f, now, q))
+            self._filter_state, qd = f, f.velocity_rad_s
         diverged = check_arm_state(now, q, qd)
         if diverged is not None:  # before Measurement refuses a nan as a bad value
             raise HalDivergedError(f"{self.description}: {diverged}", diverged)
-        self._sequence += 1
-        self._last = Measurement(now, q, qd, True, self._sequence)  # fresh, numbered
-        return self._last
+        return q, qd
 
     def _write(self, command: AnyCommand) -> None:
         plant = self.plant

@@ -81,8 +81,11 @@ def test_the_clamped_arm_stays_bounded_at_the_same_period(
     assert "completed" in capsys.readouterr().out
 
 
-def test_the_sim_backend_raises_divergence_and_is_braked_after_it(unlimited: Path) -> None:
-    b = open_backend("sim://tomei3?initial_error_mm=24", SteppedClock(0.0))
+@pytest.mark.parametrize("integrator", ["python", "compiled"])
+def test_the_sim_backend_raises_divergence_and_is_braked_after_it(unlimited: Path,
+                                                                 integrator: str) -> None:
+    b = open_backend(f"sim://tomei3?initial_error_mm=24&integrator={integrator}",
+                     SteppedClock(0.0))
     assert isinstance(b, SimBackend)
     config = load_config(str(unlimited))
     ctrl = make_regulator("apd", config, true_payload_kg=5.0)
