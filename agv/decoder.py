@@ -142,7 +142,8 @@ class SerialDecoder:
         self._prev_dir = 0
         self._cur = 0
         self._edges = self._bit_errors = self._slips = self._off_track = 0
-        self._locks = self._relocks = self._new_bits = 0
+        self._locks = self._relocks = 0
+        self._rereads = 0  # edges that re-read a cell in the register (new_bits: the rest)
         self._state = DecoderState.NO_FIX
         self._reset_register()
         self._status = DecoderStatus(DecoderState.NO_FIX, None, 0, 0)
@@ -160,7 +161,8 @@ class SerialDecoder:
 
     @property
     def counters(self) -> DecoderCounters:
-        return DecoderCounters(self._edges, self._new_bits, self._bit_errors, self._slips,
+        return DecoderCounters(self._edges, self._edges - self._rereads, self._bit_errors,
+                               self._slips,
                                self._off_track, self._locks, self._relocks)
 
     def feed(self, sync: int, code: int, direction: int) -> DecoderStatus:
@@ -187,8 +189,9 @@ class SerialDecoder:
     def clock_bit(self, bit: int, direction: int) -> DecoderStatus:
         """One sync edge crossed moving ``direction`` (+1/-1) that latched code ``bit``."""
         # Runs once per edge: the register fields are read once into locals, and the
-        # common case (a new bit whose window continues the fix) is decided here, without
-        # the detour through _check_window (same results); _publish is the one exit.
+        # common case (a new bit whose window continues the fix) is decided and published
+        # here, without the detour through _check_window (same results); every other way
+        # out is _publish.
         if bit != 0 and bit != 1:
             check_level("bit", bit)
         if direction != 1 and direction != -1:
@@ -201,7 +204,6 @@ class SerialDecoder:
         self._prev_dir = direction
         length = self._len
         if length == 0:
-            self._new_bits += 1
             self._bits, self._len, self._vlo = bit, 1, cur
             if self._state is DecoderState.NO_FIX:
                 self._state = DecoderState.ACQUIRING
@@ -209,11 +211,11 @@ class SerialDecoder:
         vlo = self._vlo
         rel = cur - vlo
         if 0 <= rel < length:  # re-read of a cell still in the register
+            self._rereads += 1
             if (self._bits >> rel) & 1 != bit:
                 self._bit_errors += 1
                 self._fail(bit)
             return self._publish()
-        self._new_bits += 1
         n = self.n
         if rel == length:  # new bit at the high end
             bits = self._bits | bit << rel
@@ -221,13 +223,13 @@ class SerialDecoder:
                 bits >>= 1
                 vlo += 1
             else:
-                length += 1
+                self._len = length = length + 1
         else:  # rel == -1: new bit at the low end
             bits = (self._bits << 1 | bit) & self._mask
             vlo -= 1
             if length < n:
-                length += 1
-        self._bits, self._len, self._vlo = bits, length, vlo
+                self._len = length = length + 1
+        self._bits, self._vlo = bits, vlo
         if length != n:
             return self._publish()
         offset = self._offset
@@ -248,7 +250,11 @@ class SerialDecoder:
             self._locks += 1
             if self._locks > 1:
                 self._relocks += 1
-        return self._publish()
+        pos = cur + offset  # _publish, in line: this is the path of every edge in motion
+        if self._wrap:
+            pos %= self._wrap
+        self._status = st = _new(DecoderStatus, (state, pos, self._edges, hi - lo + 1))
+        return st
 
     def _check_window(self, bit: int) -> None:
         cell = self._lut[self._bits]
@@ -413,7 +419,6 @@ class SerialDecoder:
         states[at:at + f] = st
         positions[at:at + f] = pos
         self._edges += f
-        self._new_bits += f
         self._cur, self._vlo, self._bits = int(cur[-1]), int(vlo[-1]), int(w[-1])
         self._span_lo, self._span_hi = int(span_lo[-1]), int(span_hi[-1])
         return f

@@ -51,11 +51,11 @@ def offset_decoder(cells: int) -> type[SerialDecoder]:
     """A SerialDecoder that reports every position ``cells`` off (the navigator acts on it)."""
 
     class Offset(SerialDecoder):
-        def _publish(self) -> DecoderStatus:
-            st = super()._publish()
-            if st.position is not None:
-                self._status = st._replace(position=st.position + cells)
-            return self._status
+        def clock_bit(self, bit: int, direction: int) -> DecoderStatus:
+            st = super().clock_bit(bit, direction)
+            if st.position is not None:  # what clock_bit returns and status says after it
+                self._status = st = st._replace(position=st.position + cells)
+            return st
 
     return Offset
 
