@@ -338,8 +338,8 @@ class ControlLoop:
         rec.commit()
 
     def _row_writer(self) -> Callable[..., None]:
-        """How the loop records a row: an arm's ``ArmRows`` (index writes resolved once per
-        chunk), else ``_record``, which serves every device. Same rows either way."""
+        """How the loop records a row: an arm's ``ArmRows`` (the row packed in one call),
+        else ``_record``, which serves every device. Same rows either way."""
         shape, rec, extras = self.backend.shape, self.recorder, self.adapter.extras
         if isinstance(shape, PlantShape) and shape.n_joints and fits(rec, extras):
             return ArmRows(rec, shape.n_joints, extras, self.t0_s).write

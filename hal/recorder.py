@@ -1,4 +1,4 @@
-"""Preallocated time-series buffers filled on the control path by plain index writes.
+"""Preallocated time-series buffers filled on the control path by index writes or one pack.
 
 The loop writes row ``i`` of the current chunk's arrays and calls ``commit()``; when a
 chunk is full it is appended to ``chunks`` (never touched again) and a fresh one, allocated
