@@ -26,6 +26,7 @@ import numpy as np
 from rtloop.control.batch import (BATCH_REGULATORS, BatchScenarios, initial_offsets_rad,
                                   simulate_batch)
 from rtloop.control.config import Config, tomei3_robot
+from rtloop.control.errors import closest_hint
 
 #: axis name -> (unit, lowest, highest, lowest excluded)
 AXES: dict[str, tuple[str, float, float, bool]] = {
@@ -75,7 +76,8 @@ def _name_and_body(text: str, grammar: str) -> tuple[str, str]:
     if not eq or not name or not body:
         raise ValueError(f"{text!r}: expected {grammar}")
     if name not in AXES:
-        raise ValueError(f"{text!r}: unknown axis {name!r}: choose one of {sorted(AXES)}")
+        raise ValueError(f"{text!r}: unknown axis {name!r}{closest_hint([name], AXES)}; "
+                         f"choose one of {sorted(AXES)}")
     return name, body
 
 

@@ -51,7 +51,7 @@ def test_the_issue_command_writes_one_row_per_scenario_as_the_scalar_path_comput
 
 @pytest.mark.parametrize("grid,message", [
     ("gamma=0.1:1", "'gamma=0.1:1': expected NAME=V1,V2,... or NAME=LO:HI:N[:log]"),
-    ("gama=0.1,1", "unknown axis 'gama': choose one of"),
+    ("gama=0.1,1", "unknown axis 'gama'; did you mean 'gamma'?; choose one of"),
     ("gamma=0.1,x", "'x' is not a number"),
     ("gamma=0,1", "gamma = 0 is out of range: expected 0 < gamma <= 1000 (s)"),
     ("kp_scale=1:2:0", "N = 0 is out of range"),
