@@ -76,7 +76,7 @@ def _name_and_body(text: str, grammar: str) -> tuple[str, str]:
     if not eq or not name or not body:
         raise ValueError(f"{text!r}: expected {grammar}")
     if name not in AXES:
-        raise ValueError(f"{text!r}: unknown axis {name!r}{closest_hint([name], AXES)}; "
+        raise ValueError(f"{text!r}: unknown axis {name!r}{closest_hint([name], list(AXES))}; "
                          f"choose one of {sorted(AXES)}")
     return name, body
 
