@@ -22,6 +22,7 @@ from typing import Any, Protocol, TypeAlias, TypeVar
 import numpy as np
 
 from rtloop.control.casestudy import SETTLING_THRESHOLDS_MM, settling_time_s
+from rtloop.control.factory import payload_estimate_kg
 from rtloop.control.tomei3 import end_effector_distance_m
 from rtloop.control.trajectory import TrajectoryPoint
 from rtloop.control.types import JointMeasurement, TorqueCommand, new_measurement
@@ -81,8 +82,7 @@ class ArmAdapter:
         return Command(output.torque_nm)
 
     def extra_values(self, controller: Any, state: Any) -> tuple[float, ...]:
-        estimate = getattr(controller, "payload_estimate_kg", None)  # payload_estimate_kg()
-        p = None if state is None or estimate is None else estimate(state)
+        p = None if state is None else payload_estimate_kg(controller, state)
         return (math.nan if p is None else p,)
 
     def derive(self, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

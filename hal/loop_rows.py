@@ -60,13 +60,14 @@ class ArmRows:
 
     def __init__(self, recorder: Recorder, n_joints: int, extras: tuple[str, ...],
                  t0_s: float) -> None:
-        fmt = row_format(recorder)
-        missing = [f for f in (*ARM_FIELDS, *extras) if f not in recorder.fields]
-        if missing or tuple(recorder.fields) != (*ARM_FIELDS, *extras) or fmt is None:
+        if not fits(recorder, extras):
+            missing = [f for f in (*ARM_FIELDS, *extras) if f not in recorder.fields]
             what = (f"has no field {missing[0]!r}" if missing
                     else f"has the fields {list(recorder.fields)}")
             raise ValueError(f"the recorder {what}: ArmRows writes {list(ARM_FIELDS)} then "
                              f"the extras {list(extras)}, in this order, as f8, i8 or bool")
+        fmt = row_format(recorder)
+        assert fmt is not None  # fits() checked it
         self.recorder = recorder
         self.t0_s = t0_s
         self._pack = struct.Struct(fmt).pack_into

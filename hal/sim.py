@@ -307,11 +307,7 @@ class SimBackend(Backend):
         plant = self.plant
         assert plant is not None
         now = self.clock.now()
-        try:  # _advance, in line: this runs at every cycle
-            plant.advance_to(now)
-        except DivergedError as exc:
-            raise HalDivergedError(f"{self.description}: {exc.divergence}",
-                                   exc.divergence) from exc
+        self._advance(plant, now)
         if self._injecting:
             stale = self._injected_fault(now)
             if stale is not None:
