@@ -201,6 +201,7 @@ class SimBackend(Backend):
             raise o.error(f"unknown model {parsed.target!r}: expected one of {list(MODELS)} "
                           "(or sim://arm, the configuration's robot of any model; "
                           "sim://agv, the AGV)")
+        integrator = o.text("integrator")  # absent: python; given (even empty): checked
         s = SimSettings(
             model=parsed.target,
             q_init_rad=o.vector("q_init", 3, "rad"),
@@ -208,7 +209,7 @@ class SimBackend(Backend):
             bench=_bench_effects(o),
             qd_init_rad_s=o.vector("qd_init", 3, "rad/s"),
             velocity_filter_hz=o.number("velocity_filter_hz", None, 1e-3, 1e6, "Hz"),
-            integrator=o.text("integrator") or "python",
+            integrator="python" if integrator is None else integrator,  # checked below
         )
         if s.integrator not in INTEGRATORS:
             raise o.error(f"integrator={s.integrator!r}: expected one of {list(INTEGRATORS)}")

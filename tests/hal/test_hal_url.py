@@ -55,6 +55,7 @@ def test_sim_settings_from_url() -> None:
     ("sim://tomei3?stale_cycles=3", "needs stale_at_s"),
     ("sim://tomei3?flag", "bad option list"),
     ("sim://tomei3?integrator=fast", r"integrator='fast': expected one of \['python', "),
+    ("sim://tomei3?integrator=", r"integrator='': expected one of \['python', "),
     ("sim://tomei3?integrator=compiled&coulomb_nm=1,1,1", "compiled steps the rigid arm"),
 ])
 def test_bad_urls_are_rejected_with_the_grammar(url: str, match: str) -> None:
