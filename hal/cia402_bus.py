@@ -3,8 +3,11 @@
 With ``hal.can_link`` the only host modules importing ``can`` (and the only one importing
 ``canopen``): :class:`Cia402Bus` makes the python-can bus itself and hands it to a
 ``canopen.Network``, whose receive thread (python-can's ``Notifier``) serves canopen's SDO
-clients and puts every frame the cycle needs (TPDOs, EMCY, heartbeats) on one queue, stamped
-with the backend's clock when the thread got it. The control thread sends the cycle's frames
+clients and puts every frame the cycle needs (TPDOs, EMCY, heartbeats) on one queue; a frame
+is stamped with the backend's clock when the control thread takes it (``Frame``). When the
+bus fails under it (an adapter unplugged, the drives' process killed), the receive thread
+does not die with a traceback: ``_ReceiveErrors`` keeps the first error, and the next
+``take`` raises it as a BUS fault. The control thread sends the cycle's frames
 (RPDOs, SYNC, the host heartbeat) itself with :meth:`Cia402Bus.send`: no free-running timer.
 SDO transfers go through canopen's ``RemoteNode.sdo`` (expedited for everything rtloop
 writes); their failures become :mod:`hal.cia402_faults` errors naming the node, the object and
@@ -87,6 +90,27 @@ class _LogListener(can.Listener):
             self.network.log.put(msg)
 
 
+class _ReceiveErrors(can.Listener):
+    """Keeps the first error of the receive thread for the control thread (``Cia402Bus.take``)
+    instead of letting it end the thread with a traceback on stderr. A failed bus fails again
+    at once: each later error waits ``RETRY_S``, so that the thread does not spin until the
+    backend faults and closes it."""
+
+    RETRY_S = 0.05
+
+    def __init__(self) -> None:
+        self.error: Exception | None = None
+
+    def on_message_received(self, msg: can.Message) -> None:
+        pass
+
+    def on_error(self, exc: Exception) -> None:
+        if self.error is None:
+            self.error = exc
+        else:
+            time.sleep(self.RETRY_S)
+
+
 class Cia402Bus:
     """One python-can bus, its canopen network and the drives' ``RemoteNode`` objects."""
 
@@ -100,6 +124,7 @@ class Cia402Bus:
         self.nodes: dict[int, canopen.RemoteNode] = {}
         self.log: FrameLog | None = None
         self._lock_fd: int | None = None
+        self._receive = _ReceiveErrors()
 
     # --- lifecycle ---------------------------------------------------------------------
     def open(self) -> None:
@@ -143,12 +168,15 @@ class Cia402Bus:
         for node in nodes.values():
             network.add_node(node)
             node.sdo.RESPONSE_TIMEOUT = s.sdo_s
-            node.sdo.MAX_RETRIES = 0
+            node.sdo.MAX_RETRIES = 1  # one attempt: canopen counts tries, and 0 tried for ever
             nid = node.id
             assert nid is not None  # built from the URL's node IDs
             for cob_id in (w.EMCY_BASE + nid, w.HEARTBEAT_BASE + nid,
                            *(base + nid for base in w.TPDO_BASES[:2])):
                 network.subscribe(cob_id, self._on_frame)
+        self._receive = _ReceiveErrors()
+        # canopen types its listeners as its own MessageListener (as _LoggingNetwork's)
+        network.listeners.append(self._receive)  # type: ignore[arg-type]
         network.connect()                     # starts the receive thread on our bus
         self.network, self.nodes = network, nodes
 
@@ -195,13 +223,19 @@ class Cia402Bus:
         self.send(w.NMT_ID, bytes([command, node_id]))
 
     def take(self, timeout_s: float) -> Frame | None:
-        """The next received frame within ``timeout_s`` (0: only a queued one), or None."""
+        """The next received frame within ``timeout_s`` (0: only a queued one), or None; a
+        BUS fault once the receive thread failed and what it queued before is taken."""
         try:
             if timeout_s <= 0.0:
                 cob_id, data = self.frames.get_nowait()
             else:
                 cob_id, data = self.frames.get(timeout=timeout_s)
         except queue.Empty:
+            exc = self._receive.error
+            if exc is not None:
+                raise cia402_error(self.description, Cia402Fault.BUS, None,
+                                   f"the receive thread failed: {type(exc).__name__}: "
+                                   f"{exc}") from exc
             return None
         return Frame(cob_id, data, self.now())
 
@@ -233,6 +267,9 @@ class Cia402Bus:
             raise Cia402TimeoutError(self.description, node_id,
                                      f"{timed_out}: {exc} within "
                                      f"{self.settings.sdo_s * 1e3:g} ms") from None
+        except (can.CanError, OSError) as exc:  # the request could not be sent
+            raise cia402_error(self.description, Cia402Fault.BUS, node_id,
+                               f"{timed_out}: the bus failed: {exc}") from exc
 
     def write_checked(self, node_id: int, index: int, subindex: int, value: int) -> None:
         """Write, then read back and compare (READBACK fault on a difference)."""

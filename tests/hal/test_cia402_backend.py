@@ -174,3 +174,22 @@ def test_url_errors_name_the_option() -> None:
     s = Cia402Backend.parse_url(split_url("slcan:///dev/x?profile=cia402&eds2=b.eds&eds=a.eds"))
     assert [str(p) for p in s.eds] == ["a.eds", "b.eds", "a.eds"]
     assert s.cycle_us == 2050 and s.bitrate == 1_000_000
+
+
+def test_an_sdo_to_a_drive_that_is_gone_times_out_once() -> None:
+    """No node answers: the SDO ends as SDO_TIMEOUT after one attempt (canopen counts tries:
+    MAX_RETRIES = 0 had it send again for ever, and a host whose drives were killed hung)."""
+    from rtloop.hal.cia402_bus import Cia402Bus
+    from rtloop.hal.cia402_faults import Cia402TimeoutError
+
+    b = backend("virtual://rtloop-cia402-nobody?profile=cia402")
+    bus = Cia402Bus(b.settings, b.description, b.clock.now)
+    bus.open()
+    try:
+        t0 = time.monotonic()
+        with pytest.raises(Cia402TimeoutError, match="no answer|No SDO response") as err:
+            bus.read(1, w.STATUSWORD)
+        assert err.value.kind is Cia402Fault.SDO_TIMEOUT and err.value.node_id == 1
+        assert time.monotonic() - t0 < 3 * b.settings.sdo_s + 0.5
+    finally:
+        bus.close()

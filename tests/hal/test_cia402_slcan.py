@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from rtloop.hal.cia402_faults import Cia402Fault, Cia402FaultError
+from rtloop.hal.cia402_faults import Cia402Fault, Cia402FaultError, Cia402LinkError
 from rtloop.hal.loop import Outcome
 from rtloop.hal.wire import cia402 as w
 from tests.hal.cia402_fixtures import backend, drives_slcan, drives_virtual, run_apd
@@ -48,3 +48,28 @@ def test_fig4_over_slcan_matches_the_virtual_bus_and_a_silent_host_faults() -> N
         proc.terminate()
         out = proc.communicate(timeout=10)[0]
     assert "FAULT 0x81" in out and "drives: node 1 FAULT" in out   # latched
+
+
+def test_drives_killed_mid_run_are_one_bus_fault_not_a_thread_traceback(
+        capfd: pytest.CaptureFixture[str]) -> None:
+    """kill -9 of the drives' process: the pty hangs up under python-can's receive thread.
+    The run ends with one BUS fault naming it, and no traceback of that thread on stderr."""
+    with drives_slcan("--scenario", "fig4", "--period-ms", "1") as (url, proc):
+        b = backend(url + "&cycle_us=1000&consumer_ms=500")
+        try:
+            b.configure()
+            b.activate()
+            for _ in range(20):
+                b.read()
+                b.write(b.shape.zero_command())
+            proc.kill()
+            proc.wait(10)
+            with pytest.raises(Cia402LinkError) as err:
+                for _ in range(100):
+                    b.read()
+                    b.write(b.shape.zero_command())
+            assert err.value.kind is Cia402Fault.BUS, err.value
+            assert "the receive thread failed" in str(err.value)
+        finally:
+            b.close()
+    assert "Exception in thread" not in capfd.readouterr().err
