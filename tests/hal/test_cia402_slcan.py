@@ -52,8 +52,9 @@ def test_fig4_over_slcan_matches_the_virtual_bus_and_a_silent_host_faults() -> N
 
 def test_drives_killed_mid_run_are_one_bus_fault_not_a_thread_traceback(
         capfd: pytest.CaptureFixture[str]) -> None:
-    """kill -9 of the drives' process: the pty hangs up under python-can's receive thread.
-    The run ends with one BUS fault naming it, and no traceback of that thread on stderr."""
+    """kill -9 of the drives' process: the pty hangs up under python-can's receive thread
+    and the host's sends. The run ends with one BUS fault naming the failure, and no
+    traceback of that thread on stderr."""
     with drives_slcan("--scenario", "fig4", "--period-ms", "1") as (url, proc):
         b = backend(url + "&cycle_us=1000&consumer_ms=500")
         try:
@@ -69,7 +70,10 @@ def test_drives_killed_mid_run_are_one_bus_fault_not_a_thread_traceback(
                     b.read()
                     b.write(b.shape.zero_command())
             assert err.value.kind is Cia402Fault.BUS, err.value
-            assert "the receive thread failed" in str(err.value)
+            # whichever notices the hangup first names it: the receive thread or a send
+            message = str(err.value)
+            assert ("the receive thread failed: CanOperationError" in message
+                    or "send of 0x" in message and "failed: " in message), message
         finally:
             b.close()
     assert "Exception in thread" not in capfd.readouterr().err
