@@ -8,7 +8,8 @@ the scalar path:
 
 - the regulators of ``control.factory``: ``pd`` (14), ``pd_exact`` (5), ``pd_setpoint`` (6),
   ``pid`` and ``pid_g`` (forward Euler integral, conditional anti-windup), ``apd`` (19)-(20)
-  in the form of Section VI (forward Euler adaptation), each torque clipped to its limit;
+  in the form of Section VI and ``apd_params`` on the gravity parameters (b1, b2) (forward
+  Euler adaptation), each torque clipped to its limit;
 - the arm of eq. (36) (``control.tomei3``), RK4 over each period with the torque held.
 
 The loop itself is compiled (``control.batch_kernel``, which says why). A scenario whose
@@ -18,7 +19,7 @@ metrics of a sweep are accumulated on the way: settling times, final error, peak
 final estimate, and how often the Lyapunov function of Theorem 4 rose (``lyapunov``):
 
     V = gamma (qd^T B(q) qd / 2 + q~^T Kp q~ / 2) + 2 q~^T B(q) qd / (1 + 2 q~^T q~)
-        + (m^ - m_p)^2 / (2 beta)
+        + (m^ - m_p)^2 / (2 beta)      (apd; apd_params: |p^ - p|^2 / (2 beta), p = (b1, b2))
 
 (the function of the proof: with (19)-(20) its derivative along the continuous loop is
 negative semidefinite when gamma satisfies (21)).
@@ -38,7 +39,7 @@ from rtloop.control.tomei3 import ArmParameters
 
 #: the regulators with a batch form (``batch_kernel.CODES``; numba is imported at the first
 #: run, not by every command that lists them)
-BATCH_REGULATORS = ("pd", "pd_exact", "pd_setpoint", "pid", "pid_g", "apd")
+BATCH_REGULATORS = ("pd", "pd_exact", "pd_setpoint", "pid", "pid_g", "apd", "apd_params")
 
 Array = np.ndarray
 
@@ -194,18 +195,22 @@ def initial_offsets_rad(setpoint: Array, direction: Array, error_mm_: Array,
 
 def simulate_batch(regulator: str, scenarios: BatchScenarios, duration_s: float,
                    period_s: float = 1e-3, record: bool = False,
-                   lyapunov: bool = False) -> BatchResult:
+                   lyapunov: bool = False, substeps: int = 1) -> BatchResult:
     """Run ``regulator`` on every scenario for ``duration_s`` from its initial state.
 
     The sampling, the hold and the rows are those of ``control.simulate``: row k holds the
-    sample at t_k = k h, the torque computed from it and the estimate before its update.
-    ``lyapunov`` (apd only) counts the rises of V of Theorem 4 between samples.
+    sample at t_k = k h, the torque computed from it and the estimate before its update;
+    the plant is integrated in ``substeps`` RK4 steps per period (``[simulation]
+    substeps``). ``lyapunov`` (apd, apd_params) counts the rises of V of Theorem 4 between samples.
     """
     if regulator not in BATCH_REGULATORS:
         raise ValueError(f"controller {regulator!r} has no batch form: choose one of "
                          f"{list(BATCH_REGULATORS)}")
     if not (math.isfinite(duration_s) and duration_s > 0.0):
         raise ValueError(f"duration_s = {duration_s!r}: must be a finite time > 0 s")
+    if not (isinstance(substeps, int) and 1 <= substeps <= 1000):
+        raise ValueError(f"substeps = {substeps!r}: must be an integer from 1 to 1000 "
+                         "(RK4 steps per control period)")
     from rtloop.control.batch_kernel import CODES, run_batch
 
     sc = scenarios
@@ -231,7 +236,8 @@ def simulate_batch(regulator: str, scenarios: BatchScenarios, duration_s: float,
     shape = (steps, m) if record else (0, 0)
     q_log, qd_log, u_log = (np.full(shape + (3,), np.nan) for _ in range(3))
     est_log = np.full(shape, np.nan)
-    run_batch(CODES[regulator], steps, float(period_s), q_init, qd_init, rows(sc.setpoint_rad),
+    run_batch(CODES[regulator], steps, float(period_s), substeps, q_init, qd_init,
+              rows(sc.setpoint_rad),
               rows(sc.kp), rows(sc.kd), rows(sc.ki), rows(sc.gamma), rows(sc.beta),
               rows(sc.torque_limit_nm), plant_th, model_th,
               np.array(par.friction_nm_s_per_rad, dtype=float), np.array(par.b_0kg, dtype=float),

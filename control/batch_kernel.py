@@ -8,6 +8,8 @@ metric, under the 2000 of issue 16. So the loop is compiled with numba: the same
 the scalar path (``tomei3._make_acceleration3``, ``dynamics.rk4_step3``, the laws of
 ``control.pd`` / ``pid`` / ``adaptive_pd``), written once more for floats, in the same order
 of operations, so that the batch matches the scalar path to rounding (tested to 1e-9).
+``apd_params`` is ``AdaptivePD.for_gravity_parameters``: p^ = (b1^, b2^), E(q) = ((0, 0),
+(c2, c23), (0, c23)), its sums (which start at 0) written out term by term.
 
 Regulator codes: see ``CODES``. Nothing here validates: ``control.batch`` does.
 """
@@ -19,7 +21,8 @@ import math
 import numpy as np
 from numba import njit
 
-CODES = {"pd": 0, "pd_exact": 1, "pd_setpoint": 2, "pid": 3, "pid_g": 4, "apd": 5}
+CODES = {"pd": 0, "pd_exact": 1, "pd_setpoint": 2, "pid": 3, "pid_g": 4, "apd": 5,
+         "apd_params": 6}
 MAX_RANGE = 1e3   # control.divergence: MAX_POSITION_RAD = MAX_VELOCITY_RAD_S
 TOLERANCE = 1e-9  # a rise of V smaller than this relative to V is rounding
 
@@ -111,7 +114,8 @@ def _hand(q1: float, c2: float, s2: float, c23: float, s23: float, l2: float,
 
 
 @njit(cache=True)
-def run_batch(code: int, steps: int, h: float, q_init: np.ndarray, qd_init: np.ndarray,
+def run_batch(code: int, steps: int, h: float, substeps: int, q_init: np.ndarray,
+              qd_init: np.ndarray,
               q0: np.ndarray, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray,
               gamma: np.ndarray, beta: np.ndarray, lim: np.ndarray, plant_th: np.ndarray,
               model_th: np.ndarray, friction: np.ndarray, ka: np.ndarray, kb: np.ndarray,
@@ -121,8 +125,10 @@ def run_batch(code: int, steps: int, h: float, q_init: np.ndarray, qd_init: np.n
               final_est: np.ndarray, diverged_at: np.ndarray, rise_frac: np.ndarray,
               q_log: np.ndarray, qd_log: np.ndarray, u_log: np.ndarray,
               est_log: np.ndarray) -> None:
-    """Every scenario j over ``steps`` samples; results into the output arrays (NaN = none)."""
+    """Every scenario j over ``steps`` samples of period ``h``, the plant integrated in
+    ``substeps`` RK4 steps per period; results into the output arrays (NaN = none)."""
     l2, l3 = links[0], links[1]
+    hs = h / substeps  # dynamics.hold_and_integrate's step
     nthr = thresholds_mm.shape[0]
     last_above = np.empty(nthr, dtype=np.int64)
     for j in range(q_init.shape[0]):
@@ -138,6 +144,7 @@ def run_batch(code: int, steps: int, h: float, q_init: np.ndarray, qd_init: np.n
         lim1, lim2, lim3 = lim[j, 0], lim[j, 1], lim[j, 2]
         g, bt = gamma[j], beta[j]
         m_hat = nominal_kg[j]
+        p1_hat, p2_hat = mth[8], mth[9]  # apd_params: (b1, b2) at the nominal payload
         i1 = i2 = i3 = 0.0  # PID integrals
         # e^(q0) of pd_setpoint, with the model's parameters
         cq2, cq23 = math.cos(r2), math.cos(r2 + r3)
@@ -160,6 +167,10 @@ def run_batch(code: int, steps: int, h: float, q_init: np.ndarray, qd_init: np.n
                 u1 = 0.0 * m_hat - kp1 * e1 - kd1 * v1 + 0.0
                 u2 = g2 * m_hat - kp2 * e2 - kd2 * v2 + (ka[0] * c2 + ka[1] * c23)
                 u3 = g3 * m_hat - kp3 * e3 - kd3 * v3 + ka[1] * c23
+            elif code == 6:  # apd_params: E(q) p^ - kp e - kd v
+                u1 = (0.0 + 0.0 * p1_hat + 0.0 * p2_hat) - kp1 * e1 - kd1 * v1
+                u2 = (0.0 + c2 * p1_hat + c23 * p2_hat) - kp2 * e2 - kd2 * v2
+                u3 = (0.0 + 0.0 * p1_hat + c23 * p2_hat) - kp3 * e3 - kd3 * v3
             elif code <= 2:  # pd, pd_exact, pd_setpoint: e^ - kp e - kd v
                 if code == 2:
                     h2, h3 = e0_2, e0_3
@@ -189,6 +200,8 @@ def run_batch(code: int, steps: int, h: float, q_init: np.ndarray, qd_init: np.n
                 diverged = t
                 break
             n_rows = k + 1
+            if code == 6:  # AdaptivePD.for_gravity_parameters.payload_estimate_kg
+                m_hat = (p1_hat - ka[0]) / kb[0]
             last_est = m_hat  # row k's estimate, before its update (control.simulate)
             y1, y2, y3 = _hand(x1, c2, s2, c23, math.sin(x2 + x3), l2, l3)
             err = 1000.0 * math.sqrt((y1 - p1) ** 2 + (y2 - p2) ** 2 + (y3 - p3) ** 2)
@@ -200,8 +213,8 @@ def run_batch(code: int, steps: int, h: float, q_init: np.ndarray, qd_init: np.n
                 q_log[k, j, 0], q_log[k, j, 1], q_log[k, j, 2] = x1, x2, x3
                 qd_log[k, j, 0], qd_log[k, j, 1], qd_log[k, j, 2] = v1, v2, v3
                 u_log[k, j, 0], u_log[k, j, 1], u_log[k, j, 2] = u1, u2, u3
-                est_log[k, j] = m_hat if code == 5 else math.nan
-            if code == 5:
+                est_log[k, j] = m_hat if code >= 5 else math.nan
+            if code >= 5:
                 scale = 2.0 / (1.0 + 2.0 * (e1 * e1 + e2 * e2 + e3 * e3))
                 if lyapunov:
                     bv1 = (th[0] + th[1] * c2 * c2 + th[2] * c23 * c23
@@ -209,16 +222,27 @@ def run_batch(code: int, steps: int, h: float, q_init: np.ndarray, qd_init: np.n
                     m23 = th[5] + th[6] * c3
                     bv2 = (th[4] + th[3] * c3) * v2 + m23 * v3
                     bv3 = m23 * v2 + th[7] * v3
-                    pe = m_hat - true_kg[j]
+                    if code == 5:
+                        pe = m_hat - true_kg[j]
+                        pe2 = pe * pe
+                    else:  # (p^ - p)^T (p^ - p), p = the plant's (b1, b2)
+                        pe, pf = p1_hat - th[8], p2_hat - th[9]
+                        pe2 = pe * pe + pf * pf
                     val = (g * (0.5 * (v1 * bv1 + v2 * bv2 + v3 * bv3)
                                 + 0.5 * (kp1 * e1 * e1 + kp2 * e2 * e2 + kp3 * e3 * e3))
-                           + scale * (e1 * bv1 + e2 * bv2 + e3 * bv3) + pe * pe / (2.0 * bt))
+                           + scale * (e1 * bv1 + e2 * bv2 + e3 * bv3) + pe2 / (2.0 * bt))
                     if val - v_prev > TOLERANCE * abs(v_prev):
                         rises += 1
                     v_prev = val
-                rate = (0.0 * (g * v1 + scale * e1) + g2 * (g * v2 + scale * e2)
-                        + g3 * (g * v3 + scale * e3))
-                m_hat = m_hat - bt * h * rate
+                s1, s2_, s3_ = g * v1 + scale * e1, g * v2 + scale * e2, g * v3 + scale * e3
+                if code == 5:
+                    rate = 0.0 * s1 + g2 * s2_ + g3 * s3_
+                    m_hat = m_hat - bt * h * rate
+                else:  # p^_j -= beta h (E^T s)_j, the sum from 0
+                    kh = bt * h
+                    p1_next = p1_hat - kh * (0.0 + 0.0 * s1 + c2 * s2_ + 0.0 * s3_)
+                    p2_hat = p2_hat - kh * (0.0 + 0.0 * s1 + c23 * s2_ + c23 * s3_)
+                    p1_hat = p1_next
             elif code >= 3:
                 # -Ki e pushes u down when e > 0: integrating e > 0 deepens a lower limit
                 if not ((f1 == -1 and e1 > 0.0) or (f1 == 1 and e1 < 0.0)):
@@ -227,10 +251,14 @@ def run_batch(code: int, steps: int, h: float, q_init: np.ndarray, qd_init: np.n
                     i2 = i2 + e2 * h
                 if not ((f3 == -1 and e3 > 0.0) or (f3 == 1 and e3 < 0.0)):
                     i3 = i3 + e3 * h
-            # RK4 over the period, u held (dynamics.rk4_step3)
+            # RK4 over the period in substeps, u held (dynamics.hold_and_integrate); the
+            # first stage of the first step shares the sample's sines and cosines
             a1, a2, a3 = _acc_trig(th, friction, c2, s2, c3, s3, v1, v2, v3, u1, u2, u3)
             (x1, x2, x3), (v1, v2, v3) = _rk4_rest(th, friction, x1, x2, x3, v1, v2, v3,
-                                                  u1, u2, u3, h, a1, a2, a3)
+                                                  u1, u2, u3, hs, a1, a2, a3)
+            for _ in range(substeps - 1):
+                (x1, x2, x3), (v1, v2, v3) = rk4_step3(th, friction, x1, x2, x3, v1, v2, v3,
+                                                       u1, u2, u3, hs)
         diverged_at[j] = diverged
         ok = math.isnan(diverged)
         for i in range(nthr):
@@ -238,5 +266,5 @@ def run_batch(code: int, steps: int, h: float, q_init: np.ndarray, qd_init: np.n
                               else math.nan)
         final_err[j] = err if ok else math.nan
         peak[j] = pk
-        final_est[j] = last_est if ok and code == 5 else math.nan
-        rise_frac[j] = rises / max(1, n_rows - 1) if lyapunov and code == 5 else math.nan
+        final_est[j] = last_est if ok and code >= 5 else math.nan
+        rise_frac[j] = rises / max(1, n_rows - 1) if lyapunov and code >= 5 else math.nan

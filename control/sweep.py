@@ -206,9 +206,6 @@ def chunks(rows: list[dict[str, Any]], size: int) -> list[list[dict[str, Any]]]:
 
 def run_chunk(config: Config, controller: str, chunk: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """The result rows of one chunk: its scenarios' ``index`` and the ``METRICS``."""
-    if config.simulation.substeps != 1:
-        raise ValueError(f"{config.source}: [simulation] substeps = {config.simulation.substeps}:"
-                         " the batch engine integrates one RK4 step per period; use substeps = 1")
     col = {name: np.array([r[name] for r in chunk], dtype=float) for name in AXES}
     q0 = np.array(config.controller.setpoint_rad, dtype=float)
     direction = np.array([r["direction"] for r in chunk], dtype=float)   # (M, 3)
@@ -219,7 +216,8 @@ def run_chunk(config: Config, controller: str, chunk: list[dict[str, Any]]) -> l
     sc = BatchScenarios.from_config(config, q_init, col["payload_kg"], col["nominal_payload_kg"],
                                     col["kp_scale"], col["kd_scale"], col["gamma"], col["beta"])
     r = simulate_batch(controller, sc, float(chunk[0]["duration_s"]),
-                       config.simulation.period_s, lyapunov=controller == "apd")
+                       config.simulation.period_s, lyapunov=controller in ("apd", "apd_params"),
+                       substeps=config.simulation.substeps)
 
     def opt(x: float) -> float | None:
         return None if math.isnan(x) else float(x)

@@ -10,7 +10,7 @@ varies slowest); ``--random NAME=LO:HI[:log]`` draws --samples values per grid p
 Writes OUT/sweep.csv and OUT/sweep.json (one row per scenario: a column per axis, then
 settle_1mm_s, settle_0.1mm_s, settle_0.01mm_s (empty when never), final_error_mm,
 peak_torque_nm, final_estimate_kg, converged (stayed within 0.1 mm to the end),
-lyapunov_rise_fraction (samples where V of Theorem 4 rose; apd only), diverged_at_s) and
+lyapunov_rise_fraction (samples where V of Theorem 4 rose; apd and apd_params), diverged_at_s) and
 OUT/sweep.png (settling time over the first two axes, with the bound of eq. (21)), and
 prints a summary table.
 

@@ -49,7 +49,10 @@ def write_outputs(out: Path, spec: SweepSpec, config: Config, rows: list[dict[st
         "samples": spec.samples, "random_directions": spec.random_directions,
         "grid": {a.name: list(a.values) for a in spec.grid},
         "random": {a.name: {"lo": a.lo, "hi": a.hi, "log": a.log} for a in spec.random},
-        "fixed": fixed, "converged_within_mm": CONVERGED_MM, "wall_s": wall_s,
+        "fixed": fixed, "converged_within_mm": CONVERGED_MM,
+        "simulation": {"period_s": config.simulation.period_s,
+                       "substeps": config.simulation.substeps},
+        "wall_s": wall_s,
         "executor": executor, "columns": columns,
         "rows": [{c: row[c] for c in columns} for row in rows],
     }

@@ -49,6 +49,28 @@ def test_every_sample_of_the_case_study_matches_the_scalar_path(name, duration_s
             assert batch.final_estimate_kg[j] == pytest.approx(est, abs=1e-12)
 
 
+@pytest.mark.parametrize("name", ["apd", "pid"])
+def test_substeps_integrate_the_period_as_the_scalar_path_does(name):
+    """[simulation] substeps = 4: four RK4 steps of h/4 per period, the scalar path's
+    operations in its order, so its samples to the bit. RK4 at 1 ms is accurate to about
+    1e-14 rad here: only an exact comparison tells four steps from one."""
+    config = dataclasses.replace(CONFIG, simulation=dataclasses.replace(CONFIG.simulation,
+                                                                        substeps=4))
+    batch = simulate_batch(name, _case_study(config), 2.0, record=True, substeps=4)
+    one = simulate_batch(name, _case_study(config), 2.0, record=True)
+    assert batch.q_rad is not None and one.q_rad is not None
+    for j, scenario in enumerate(SCENARIOS):
+        scalar, _ = run_scenario(config, scenario, name, 2.0)
+        np.testing.assert_array_equal(batch.q_rad[:, j], scalar.q_rad)
+        np.testing.assert_array_equal(batch.qd_rad_s[:, j], scalar.qd_rad_s)
+        np.testing.assert_array_equal(batch.payload_estimate_kg[:, j],
+                                      scalar.payload_estimate_kg)
+        assert np.abs(one.q_rad[:, j] - scalar.q_rad).max() > 0.0  # one step is not four
+    for bad in (0, 1.5, 1001):
+        with pytest.raises(ValueError, match=rf"substeps = {bad}: must be an integer from 1"):
+            simulate_batch(name, _case_study(), 1.0, substeps=bad)
+
+
 def test_the_apd_final_estimates_are_the_case_study_ones():
     """fig1/fig2 keep 5 kg (nothing to learn), fig3/fig4 learn the 0 kg payload."""
     r = simulate_batch("apd", _case_study(), 20.0)
@@ -100,6 +122,18 @@ def test_the_lyapunov_function_of_theorem_4_never_rises_when_gamma_satisfies_21(
     assert np.all(paper.final_error_mm < 0.1)
     pd = simulate_batch("pd", _case_study(), 1.0, lyapunov=True)
     assert np.isnan(pd.lyapunov_rise_fraction).all()  # V is the APD's
+
+
+def test_apd_params_v_has_the_parameter_error_of_b1_b2_and_never_rises_under_21():
+    """apd_params adapts p = (b1, b2): V ends in |p^ - p|^2 / (2 beta), and (21) is the same
+    condition on gamma; at gamma = 0.1 V rises at some samples, as with apd."""
+    for gamma in (0.5, 1.0):
+        r = simulate_batch("apd_params",
+                           dataclasses.replace(_case_study(), gamma=np.full(4, gamma)), 5.0,
+                           lyapunov=True)
+        assert np.all(r.lyapunov_rise_fraction == 0.0)
+    paper = simulate_batch("apd_params", _case_study(), 5.0, lyapunov=True)
+    assert np.all((paper.lyapunov_rise_fraction > 0.05) & (paper.lyapunov_rise_fraction < 0.2))
 
 
 def test_vectorised_offsets_match_the_scalar_bisection():

@@ -7,6 +7,7 @@ import json
 
 import pytest
 
+from rtloop.control.batch import simulate_batch
 from rtloop.control.casestudy import SCENARIOS, metrics, run_scenario
 from rtloop.control.config import load_config
 from rtloop.control.sweep import SweepSpec, parse_axis, parse_random_axis, scenarios
@@ -47,6 +48,33 @@ def test_the_issue_command_writes_one_row_per_scenario_as_the_scalar_path_comput
     assert csv_row[COLUMNS.index("converged")] == "true"
     text = capsys.readouterr().out
     assert "6 scenarios of apd" in text and "eq. (21) gamma_min = 0.3876" in text
+
+
+def test_the_configurations_substeps_reach_the_batch_engine(tmp_path, monkeypatch):
+    """--set simulation.substeps=4 integrates each period in 4 RK4 steps (the batch engine
+    against the scalar path: tests/control/test_batch.py), and sweep.json says so."""
+    import rtloop.control.sweep as sweep_module
+
+    seen = []
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs["substeps"])
+        return simulate_batch(*args, **kwargs)
+
+    monkeypatch.setattr(sweep_module, "simulate_batch", spy)
+    out = tmp_path / "sweep"
+    assert main(["sweep", "--controller", "apd", "--grid", "initial_error_mm=412",
+                 "--payload-kg", "0", "--duration", "2", "--set", "simulation.substeps=4",
+                 "--out", str(out), "--processes", "1", "--quiet"]) == 0
+    assert seen == [4]
+    doc = json.loads((out / "sweep.json").read_text())
+    assert doc["simulation"] == {"period_s": 0.001, "substeps": 4}
+    scalar, err = run_scenario(load_config(overrides=["simulation.substeps=4"]), SCENARIOS[3],
+                               "apd", 2.0)
+    row = doc["rows"][0]
+    assert row["final_error_mm"] == pytest.approx(err[-1], rel=1e-9)
+    assert row["final_estimate_kg"] == pytest.approx(metrics(scalar, err)["payload_estimate_kg"],
+                                                      abs=1e-9)
 
 
 @pytest.mark.parametrize("grid,message", [
