@@ -29,11 +29,15 @@ examples:
 from __future__ import annotations
 
 import argparse
-import concurrent.futures
 import math
+import multiprocessing
 import os
+import signal
+import sys
+import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Generator
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -104,21 +108,34 @@ def spec_from_args(args: argparse.Namespace) -> SweepSpec:
                      args.seed, args.random_directions, fixed)
 
 
+#: the result rows of each chunk as it completes (closing it stops the executor's work)
+Chunks = Generator[list[dict[str, Any]], None, None]
+
+
+class Terminated(Exception):
+    """SIGTERM during a sweep, raised in the main process so that it unwinds as Ctrl-C does
+    (the workers stopped, one line, exit code 143)."""
+
+
+def _worker_signals() -> None:
+    """A worker leaves Ctrl-C to the main process, which stops every worker at once
+    (``Pool.terminate``: SIGTERM, at its default, even inside a compiled chunk)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _local(config: Config, controller: str, parts: list[list[dict[str, Any]]],
-           processes: int | None) -> Iterator[list[dict[str, Any]]]:
+           processes: int | None) -> Chunks:
     workers = processes or os.cpu_count() or 1
-    if workers == 1:
-        for part in parts:
-            yield run_chunk(config, controller, part)
-        return
-    with concurrent.futures.ProcessPoolExecutor(workers) as pool:
-        futures = [pool.submit(run_chunk, config, controller, part) for part in parts]
-        for f in concurrent.futures.as_completed(futures):
-            yield f.result()
+    # in worker processes even when there is one: a compiled chunk does not see a signal
+    # until it returns, and leaving the block (by the end, an error or a signal) terminates
+    # the workers, so an interrupted sweep does not wait for the chunks that run or wait
+    with multiprocessing.Pool(workers, initializer=_worker_signals) as pool:
+        yield from pool.imap_unordered(partial(run_chunk, config, controller), parts)
 
 
 def _dask(address: str, config: Config, controller: str,
-          parts: list[list[dict[str, Any]]]) -> Iterator[list[dict[str, Any]]]:
+          parts: list[list[dict[str, Any]]]) -> Chunks:
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -157,13 +174,20 @@ def execute(spec: SweepSpec, config: Config, executor: str = "local",
         raise ValueError(f"--executor {executor!r}: expected local or tcp://HOST:PORT "
                          "(a Dask scheduler)")
     done = 0
-    for part in results:
-        for r in part:
-            rows[r.pop("index")].update(r)
-        done += len(part)
-        if progress is not None:
-            progress(done / len(rows))
+    try:
+        for part in results:
+            for r in part:
+                rows[r.pop("index")].update(r)
+            done += len(part)
+            if progress is not None:
+                progress(done / len(rows))
+    finally:
+        results.close()  # the pool or the Dask client, now, whatever the way out
     return rows
+
+
+def _raise_terminated(signum: int, frame: object) -> None:
+    raise Terminated
 
 
 def run(args: argparse.Namespace) -> int:
@@ -179,7 +203,20 @@ def run(args: argparse.Namespace) -> int:
     n = len(scenarios(spec, config))
     bar = None if args.quiet else Progress(f"sweep {spec.controller} ({n} runs)")
     t0 = time.perf_counter()
-    rows = execute(spec, config, args.executor, args.processes, args.chunk, bar)
+    main_thread = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGTERM, _raise_terminated) if main_thread else None
+    try:
+        rows = execute(spec, config, args.executor, args.processes, args.chunk, bar)
+    except (KeyboardInterrupt, Terminated) as exc:
+        if bar is not None and bar.tty:
+            sys.stderr.write("\n")  # below the bar
+        if isinstance(exc, KeyboardInterrupt):
+            raise
+        print("rtloop: terminated", file=sys.stderr)
+        return 143
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, old)
     wall = time.perf_counter() - t0
     if bar is not None:
         bar.done()

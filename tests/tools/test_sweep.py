@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 
 import pytest
 
@@ -55,10 +60,10 @@ def test_the_configurations_substeps_reach_the_batch_engine(tmp_path, monkeypatc
     against the scalar path: tests/control/test_batch.py), and sweep.json says so."""
     import rtloop.control.sweep as sweep_module
 
-    seen = []
+    seen = tmp_path / "substeps"  # written in the worker process
 
     def spy(*args, **kwargs):
-        seen.append(kwargs["substeps"])
+        seen.write_text(str(kwargs["substeps"]))
         return simulate_batch(*args, **kwargs)
 
     monkeypatch.setattr(sweep_module, "simulate_batch", spy)
@@ -66,7 +71,7 @@ def test_the_configurations_substeps_reach_the_batch_engine(tmp_path, monkeypatc
     assert main(["sweep", "--controller", "apd", "--grid", "initial_error_mm=412",
                  "--payload-kg", "0", "--duration", "2", "--set", "simulation.substeps=4",
                  "--out", str(out), "--processes", "1", "--quiet"]) == 0
-    assert seen == [4]
+    assert seen.read_text() == "4"
     doc = json.loads((out / "sweep.json").read_text())
     assert doc["simulation"] == {"period_s": 0.001, "substeps": 4}
     scalar, err = run_scenario(load_config(overrides=["simulation.substeps=4"]), SCENARIOS[3],
@@ -143,3 +148,49 @@ def test_one_axis_or_none_gives_the_outputs_too(tmp_path, capsys, grid):
     rows = rows["rows"] if isinstance(rows, dict) else rows
     assert len(rows) == (2 if grid else 1)
     assert (tmp_path / "sweep.png").stat().st_size > 1000
+
+
+def _group(pgid: int) -> list[int]:
+    """The processes of a process group (from /proc)."""
+    pids = []
+    for entry in os.listdir("/proc"):
+        try:
+            stat = open(f"/proc/{entry}/stat").read() if entry.isdigit() else ""
+        except OSError:
+            continue
+        if stat and int(stat.rsplit(")", 1)[1].split()[2]) == pgid:
+            pids.append(int(entry))
+    return pids
+
+
+@pytest.mark.parametrize("to_group,processes", [(True, 2), (False, 2), (False, 1)],
+                         ids=["ctrl-c-to-the-group", "kill-the-main", "kill-one-process"])
+@pytest.mark.parametrize("signum,code,line", [(signal.SIGINT, 130, "rtloop: interrupted"),
+                                              (signal.SIGTERM, 143, "rtloop: terminated")],
+                         ids=["SIGINT", "SIGTERM"])
+def test_a_signal_stops_the_sweep_and_its_workers_at_once(tmp_path, signum, code, line,
+                                                          to_group, processes):
+    """A sweep of about 100 CPU s: SIGINT or SIGTERM (to the process group, as a terminal's
+    Ctrl-C, or to the main process alone, as kill) ends it with one line and its exit code,
+    no process left, without waiting for the chunks that run or are queued."""
+    cmd = [sys.executable, "-m", "rtloop.tools.cli", "sweep", "--controller", "apd",
+           "--grid", "gamma=0.01:1:20:log", "--grid", "initial_error_mm=1:500:20:log",
+           "--duration", "1000", "--processes", str(processes), "--quiet",
+           "--out", str(tmp_path)]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        t_end = time.monotonic() + 60
+        while len(_group(proc.pid)) < 1 + processes and time.monotonic() < t_end:
+            time.sleep(0.05)
+        assert len(_group(proc.pid)) >= 1 + processes, "the workers did not start"
+        time.sleep(0.5)  # into the chunks
+        (os.killpg if to_group else os.kill)(proc.pid, signum)
+        out, err = proc.communicate(timeout=30)  # the whole sweep takes minutes
+    finally:
+        proc.kill()
+    assert proc.returncode == code, err
+    assert err.strip().splitlines()[-1:] == [line], err
+    time.sleep(0.2)
+    assert _group(proc.pid) == [], "a worker outlived the sweep"
+    assert not (tmp_path / "sweep.csv").exists()
