@@ -29,15 +29,15 @@ examples:
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
+import concurrent.futures.process
 import math
-import multiprocessing
 import os
 import signal
 import sys
 import threading
 import time
 from collections.abc import Callable, Generator
-from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -119,19 +119,42 @@ class Terminated(Exception):
 
 def _worker_signals() -> None:
     """A worker leaves Ctrl-C to the main process, which stops every worker at once
-    (``Pool.terminate``: SIGTERM, at its default, even inside a compiled chunk)."""
+    (``_stop_workers``: SIGTERM, at its default, ends a worker even inside a compiled
+    chunk)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
+def _stop_workers(pool: concurrent.futures.ProcessPoolExecutor) -> None:
+    """Drop the queued chunks and end the running ones now. ``shutdown()`` alone lets the
+    running chunks finish, and concurrent.futures has no public call for the rest before
+    Python 3.14 (``terminate_workers``): the workers are taken from ``_processes``."""
+    workers = list((pool._processes or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in workers:
+        p.terminate()
+    for p in workers:
+        p.join()
+
+
 def _local(config: Config, controller: str, parts: list[list[dict[str, Any]]],
            processes: int | None) -> Chunks:
-    workers = processes or os.cpu_count() or 1
     # in worker processes even when there is one: a compiled chunk does not see a signal
-    # until it returns, and leaving the block (by the end, an error or a signal) terminates
-    # the workers, so an interrupted sweep does not wait for the chunks that run or wait
-    with multiprocessing.Pool(workers, initializer=_worker_signals) as pool:
-        yield from pool.imap_unordered(partial(run_chunk, config, controller), parts)
+    # until it returns, and the main process must be free to act on it
+    pool = concurrent.futures.ProcessPoolExecutor(processes or os.cpu_count() or 1,
+                                                  initializer=_worker_signals)
+    try:
+        futures = [pool.submit(run_chunk, config, controller, part) for part in parts]
+        for f in concurrent.futures.as_completed(futures):
+            yield f.result()
+    except concurrent.futures.process.BrokenProcessPool as exc:
+        _stop_workers(pool)
+        raise RuntimeError("a worker process of the sweep ended abruptly (killed, or out of "
+                           f"memory?): {exc}") from None
+    except BaseException:  # an error, Ctrl-C, SIGTERM, or the generator closed early
+        _stop_workers(pool)
+        raise
+    pool.shutdown()
 
 
 def _dask(address: str, config: Config, controller: str,

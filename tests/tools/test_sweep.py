@@ -163,6 +163,23 @@ def _group(pgid: int) -> list[int]:
     return pids
 
 
+def _long_sweep(out, processes: int) -> subprocess.Popen[str]:
+    """A sweep of about 100 CPU s, started once its workers run (in its own process group)."""
+    cmd = [sys.executable, "-m", "rtloop.tools.cli", "sweep", "--controller", "apd",
+           "--grid", "gamma=0.01:1:20:log", "--grid", "initial_error_mm=1:500:20:log",
+           "--duration", "1000", "--processes", str(processes), "--quiet", "--out", str(out)]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    t_end = time.monotonic() + 60
+    while len(_group(proc.pid)) < 1 + processes and time.monotonic() < t_end:
+        time.sleep(0.05)
+    if len(_group(proc.pid)) < 1 + processes:
+        proc.kill()
+        pytest.fail("the workers did not start")
+    time.sleep(0.5)  # into the chunks
+    return proc
+
+
 @pytest.mark.parametrize("to_group,processes", [(True, 2), (False, 2), (False, 1)],
                          ids=["ctrl-c-to-the-group", "kill-the-main", "kill-one-process"])
 @pytest.mark.parametrize("signum,code,line", [(signal.SIGINT, 130, "rtloop: interrupted"),
@@ -173,18 +190,8 @@ def test_a_signal_stops_the_sweep_and_its_workers_at_once(tmp_path, signum, code
     """A sweep of about 100 CPU s: SIGINT or SIGTERM (to the process group, as a terminal's
     Ctrl-C, or to the main process alone, as kill) ends it with one line and its exit code,
     no process left, without waiting for the chunks that run or are queued."""
-    cmd = [sys.executable, "-m", "rtloop.tools.cli", "sweep", "--controller", "apd",
-           "--grid", "gamma=0.01:1:20:log", "--grid", "initial_error_mm=1:500:20:log",
-           "--duration", "1000", "--processes", str(processes), "--quiet",
-           "--out", str(tmp_path)]
-    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = _long_sweep(tmp_path, processes)
     try:
-        t_end = time.monotonic() + 60
-        while len(_group(proc.pid)) < 1 + processes and time.monotonic() < t_end:
-            time.sleep(0.05)
-        assert len(_group(proc.pid)) >= 1 + processes, "the workers did not start"
-        time.sleep(0.5)  # into the chunks
         (os.killpg if to_group else os.kill)(proc.pid, signum)
         out, err = proc.communicate(timeout=30)  # the whole sweep takes minutes
     finally:
@@ -194,3 +201,22 @@ def test_a_signal_stops_the_sweep_and_its_workers_at_once(tmp_path, signum, code
     time.sleep(0.2)
     assert _group(proc.pid) == [], "a worker outlived the sweep"
     assert not (tmp_path / "sweep.csv").exists()
+
+
+def test_a_worker_killed_ends_the_sweep_with_one_line_and_no_process_left(tmp_path):
+    """kill -9 of one worker (the OOM killer, an operator): the sweep ends at once, rc 2,
+    naming it, and the other worker is stopped too (it does not run on, nor hang)."""
+    proc = _long_sweep(tmp_path, 2)
+    try:
+        worker = next(p for p in _group(proc.pid) if p != proc.pid)
+        os.kill(worker, signal.SIGKILL)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(
+        "rtloop sweep: error: a worker process of the sweep ended abruptly (killed, or out of "
+        "memory?): "), err
+    time.sleep(0.2)
+    assert _group(proc.pid) == [], "a worker outlived the sweep"
