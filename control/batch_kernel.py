@@ -240,9 +240,8 @@ def run_batch(code: int, steps: int, h: float, substeps: int, q_init: np.ndarray
                     m_hat = m_hat - bt * h * rate
                 else:  # p^_j -= beta h (E^T s)_j, the sum from 0
                     kh = bt * h
-                    p1_next = p1_hat - kh * (0.0 + 0.0 * s1 + c2 * s2_ + 0.0 * s3_)
-                    p2_hat = p2_hat - kh * (0.0 + 0.0 * s1 + c23 * s2_ + c23 * s3_)
-                    p1_hat = p1_next
+                    p1_hat, p2_hat = (p1_hat - kh * (0.0 + 0.0 * s1 + c2 * s2_ + 0.0 * s3_),
+                                      p2_hat - kh * (0.0 + 0.0 * s1 + c23 * s2_ + c23 * s3_))
             elif code >= 3:
                 # -Ki e pushes u down when e > 0: integrating e > 0 deepens a lower limit
                 if not ((f1 == -1 and e1 > 0.0) or (f1 == 1 and e1 < 0.0)):

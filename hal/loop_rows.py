@@ -86,14 +86,12 @@ class ArmRows:
         if self._flat_extras:
             extras = tuple(x for e in extras for x in (e if isinstance(e, tuple) else (e,)))
         if m is not None:
-            self._pack(self._bytes, self._size * rec.row, k, m.stamp_s - self.t0_s,
-                       deadline_s, lateness_s, dt, measured_s, m.fresh, p1 - p0, p2 - p1,
-                       p3 - p2, *m.position_rad, *m.velocity_rad_s, *command.torque_nm,
-                       m.age_s, *extras)
+            t_s, fresh, q, qd, age = (m.stamp_s - self.t0_s, m.fresh, m.position_rad,
+                                      m.velocity_rad_s, m.age_s)
         else:
-            nan = self._nan_vector
-            self._pack(self._bytes, self._size * rec.row, k, math.nan, deadline_s,
-                       lateness_s, dt, measured_s, False, p1 - p0, p2 - p1, p3 - p2, *nan,
-                       *nan, *command.torque_nm, math.nan, *extras)
+            t_s, fresh, q, qd, age = math.nan, False, self._nan_vector, self._nan_vector, math.nan
+        self._pack(self._bytes, self._size * rec.row, k, t_s, deadline_s, lateness_s, dt,
+                   measured_s, fresh, p1 - p0, p2 - p1, p3 - p2, *q, *qd, *command.torque_nm,
+                   age, *extras)
         if rec.commit():
             self._bytes = rec.cur_bytes

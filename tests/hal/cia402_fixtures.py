@@ -58,6 +58,13 @@ def run_apd(b: Cia402Backend, duration_s: float, period_s: float = 0.001,
     return result, loop.recorder.arrays()
 
 
+def zero_cycles(b: Cia402Backend, n: int) -> None:
+    """``n`` cycles of the loop by hand: read, then write zero torque."""
+    for _ in range(n):
+        b.read()
+        b.write(b.shape.zero_command())
+
+
 @contextmanager
 def drives_slcan(*args: str) -> Iterator[tuple[str, subprocess.Popen[str]]]:
     """``rtloop firmware --profile cia402 --slcan-pty --lockstep ...`` in its own process."""

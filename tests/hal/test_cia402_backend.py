@@ -17,7 +17,7 @@ from rtloop.hal.cia402_faults import Cia402Fault, Cia402FaultError, Cia402LinkEr
 from rtloop.hal.loop import Outcome
 from rtloop.hal.wire import cia402 as w
 from tests.hal.can_fixtures import firmware_virtual, loop_apd
-from tests.hal.cia402_fixtures import backend, drives_virtual, run_apd
+from tests.hal.cia402_fixtures import backend, drives_virtual, run_apd, zero_cycles
 
 #: the Fig. 4 state after 1 s at 1 ms, rtloop profile vs cia402: the two wires quantise the
 #: velocity differently (0.001 rad/s vs one increment per second), torques alike (0.1 N m)
@@ -117,9 +117,7 @@ def test_a_silent_host_faults_every_drive_with_emcy() -> None:
         try:
             b.configure()
             b.activate()
-            for _ in range(20):
-                b.read()
-                b.write(b.shape.zero_command())
+            zero_cycles(b, 20)
             b.read()
             time.sleep(0.4)                 # no SYNC, no heartbeat: 0x1016 is 100 ms
             device = node.device
@@ -143,9 +141,7 @@ def test_a_fault_while_inactive_is_reset_only_on_request(reset: int) -> None:
         try:
             b.configure()
             b.activate()
-            for _ in range(5):
-                b.read()
-                b.write(b.shape.zero_command())
+            zero_cycles(b, 5)
             b.deactivate()
             axis = node.device.axes[1]
             wait_for(lambda: axis.power.state is w.State.FAULT)

@@ -12,7 +12,7 @@ from rtloop.hal.cia402_settings import parse_cia402_url
 from rtloop.hal.errors import HalConfigError
 from rtloop.hal.url import split_url
 from rtloop.hal.wire import cia402 as w
-from tests.hal.cia402_fixtures import backend, drives_virtual
+from tests.hal.cia402_fixtures import backend, drives_virtual, zero_cycles
 
 
 def test_log_takes_a_candump_file_name_only() -> None:
@@ -31,9 +31,7 @@ def test_the_log_has_both_directions_in_order(tmp_path: Path) -> None:
         try:
             b.configure()
             b.activate()
-            for _ in range(5):
-                b.read()
-                b.write(b.shape.zero_command())
+            zero_cycles(b, 5)
             b.deactivate()
         finally:
             b.close()

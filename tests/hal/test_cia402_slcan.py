@@ -10,7 +10,8 @@ import pytest
 from rtloop.hal.cia402_faults import Cia402Fault, Cia402FaultError, Cia402LinkError
 from rtloop.hal.loop import Outcome
 from rtloop.hal.wire import cia402 as w
-from tests.hal.cia402_fixtures import backend, drives_slcan, drives_virtual, run_apd
+from tests.hal.cia402_fixtures import (backend, drives_slcan, drives_virtual, run_apd,
+                                        zero_cycles)
 
 DURATION_S = 0.3
 
@@ -38,9 +39,7 @@ def test_fig4_over_slcan_matches_the_virtual_bus_and_a_silent_host_faults() -> N
             b.write(b.shape.zero_command())
             time.sleep(1.0)                     # the host goes silent: 0x1016 trips
             with pytest.raises(Cia402FaultError) as err:
-                for _ in range(3):
-                    b.read()
-                    b.write(b.shape.zero_command())
+                zero_cycles(b, 3)
             assert err.value.kind in (Cia402Fault.EMCY, Cia402Fault.DRIVE_FAULT)
             assert err.value.code in (w.EMCY_COMMUNICATION, w.EMCY_HEARTBEAT)  # SYNC or heartbeat
         finally:
@@ -60,15 +59,11 @@ def test_drives_killed_mid_run_are_one_bus_fault_not_a_thread_traceback(
         try:
             b.configure()
             b.activate()
-            for _ in range(20):
-                b.read()
-                b.write(b.shape.zero_command())
+            zero_cycles(b, 20)
             proc.kill()
             proc.wait(10)
             with pytest.raises(Cia402LinkError) as err:
-                for _ in range(100):
-                    b.read()
-                    b.write(b.shape.zero_command())
+                zero_cycles(b, 100)
             assert err.value.kind is Cia402Fault.BUS, err.value
             # whichever notices the hangup first names it: the receive thread or a send
             message = str(err.value)

@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -155,10 +156,10 @@ def _group(pgid: int) -> list[int]:
     pids = []
     for entry in os.listdir("/proc"):
         try:
-            stat = open(f"/proc/{entry}/stat").read() if entry.isdigit() else ""
-        except OSError:
+            stat = Path(f"/proc/{entry}/stat").read_text() if entry.isdigit() else ""
+        except OSError:  # gone meanwhile
             continue
-        if stat and int(stat.rsplit(")", 1)[1].split()[2]) == pgid:
+        if stat and int(stat.rsplit(")", 1)[1].split()[2]) == pgid:  # field 5, after (comm)
             pids.append(int(entry))
     return pids
 
