@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import concurrent.futures
 import concurrent.futures.process
+import ctypes
 import math
 import os
 import signal
@@ -117,12 +118,22 @@ class Terminated(Exception):
     (the workers stopped, one line, exit code 143)."""
 
 
-def _worker_signals() -> None:
+#: prctl(2) option: the signal a process gets when its parent dies (Linux)
+PR_SET_PDEATHSIG = 1
+
+
+def _worker_signals(main_pid: int) -> None:
     """A worker leaves Ctrl-C to the main process, which stops every worker at once
     (``_stop_workers``: SIGTERM, at its default, ends a worker even inside a compiled
-    chunk)."""
+    chunk). A main process killed outright (kill -9) cannot: on Linux the kernel sends the
+    worker SIGTERM then (``PR_SET_PDEATHSIG``; no thread of the worker could, since a
+    compiled chunk holds the interpreter), instead of leaving it to run its chunk out."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        if os.getppid() != main_pid:  # it died before the call
+            os.kill(os.getpid(), signal.SIGTERM)
 
 
 def _stop_workers(pool: concurrent.futures.ProcessPoolExecutor) -> None:
@@ -142,7 +153,8 @@ def _local(config: Config, controller: str, parts: list[list[dict[str, Any]]],
     # in worker processes even when there is one: a compiled chunk does not see a signal
     # until it returns, and the main process must be free to act on it
     pool = concurrent.futures.ProcessPoolExecutor(processes or os.cpu_count() or 1,
-                                                  initializer=_worker_signals)
+                                                  initializer=_worker_signals,
+                                                  initargs=(os.getpid(),))
     try:
         futures = [pool.submit(run_chunk, config, controller, part) for part in parts]
         for f in concurrent.futures.as_completed(futures):

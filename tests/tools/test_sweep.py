@@ -152,16 +152,24 @@ def test_one_axis_or_none_gives_the_outputs_too(tmp_path, capsys, grid):
 
 
 def _group(pgid: int) -> list[int]:
-    """The processes of a process group (from /proc)."""
+    """The live processes of a process group (from /proc; a zombie has ended)."""
     pids = []
     for entry in os.listdir("/proc"):
         try:
             stat = Path(f"/proc/{entry}/stat").read_text() if entry.isdigit() else ""
         except OSError:  # gone meanwhile
             continue
-        if stat and int(stat.rsplit(")", 1)[1].split()[2]) == pgid:  # field 5, after (comm)
+        fields = stat.rsplit(")", 1)[1].split() if stat else []  # after (comm): state, ...
+        if fields and fields[0] != "Z" and int(fields[2]) == pgid:
             pids.append(int(entry))
     return pids
+
+
+def _kill_group(proc: subprocess.Popen[str]) -> None:
+    """Whatever a failed test left of the sweep: its main process and every worker."""
+    proc.kill()
+    for pid in _group(proc.pid):
+        os.kill(pid, signal.SIGKILL)
 
 
 def _long_sweep(out, processes: int) -> subprocess.Popen[str]:
@@ -175,7 +183,7 @@ def _long_sweep(out, processes: int) -> subprocess.Popen[str]:
     while len(_group(proc.pid)) < 1 + processes and time.monotonic() < t_end:
         time.sleep(0.05)
     if len(_group(proc.pid)) < 1 + processes:
-        proc.kill()
+        _kill_group(proc)
         pytest.fail("the workers did not start")
     time.sleep(0.5)  # into the chunks
     return proc
@@ -196,7 +204,7 @@ def test_a_signal_stops_the_sweep_and_its_workers_at_once(tmp_path, signum, code
         (os.killpg if to_group else os.kill)(proc.pid, signum)
         out, err = proc.communicate(timeout=30)  # the whole sweep takes minutes
     finally:
-        proc.kill()
+        _kill_group(proc)
     assert proc.returncode == code, err
     assert err.strip().splitlines()[-1:] == [line], err
     time.sleep(0.2)
@@ -213,7 +221,7 @@ def test_a_worker_killed_ends_the_sweep_with_one_line_and_no_process_left(tmp_pa
         os.kill(worker, signal.SIGKILL)
         _, err = proc.communicate(timeout=30)
     finally:
-        proc.kill()
+        _kill_group(proc)
     assert proc.returncode == 2, err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(
@@ -221,3 +229,19 @@ def test_a_worker_killed_ends_the_sweep_with_one_line_and_no_process_left(tmp_pa
         "memory?): "), err
     time.sleep(0.2)
     assert _group(proc.pid) == [], "a worker outlived the sweep"
+
+
+def test_the_main_process_killed_takes_its_workers_with_it(tmp_path):
+    """kill -9 of the main process cannot stop the workers itself: the kernel does
+    (PR_SET_PDEATHSIG), at once, instead of leaving them to run their chunks out."""
+    proc = _long_sweep(tmp_path, 2)
+    try:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+        t_end = time.monotonic() + 10
+        while _group(proc.pid) and time.monotonic() < t_end:
+            time.sleep(0.05)
+        left = _group(proc.pid)
+    finally:
+        _kill_group(proc)
+    assert left == [], "the workers outlived the main process"
