@@ -32,6 +32,7 @@ import argparse
 import concurrent.futures
 import concurrent.futures.process
 import ctypes
+import logging
 import math
 import os
 import signal
@@ -173,6 +174,7 @@ def _dask(address: str, config: Config, controller: str,
           parts: list[list[dict[str, Any]]]) -> Chunks:
     try:
         from distributed import Client, as_completed
+        from distributed.comm.core import CommClosedError
     except ImportError:
         raise ValueError(f"--executor {address}: the Dask client is not installed: "
                          "pip install 'rtloop[cluster]'") from None
@@ -181,11 +183,27 @@ def _dask(address: str, config: Config, controller: str,
     except (OSError, TimeoutError) as exc:
         raise ValueError(f"--executor {address}: no Dask scheduler answers there ({exc}); "
                          "start one with `dask scheduler`") from None
-    with client:
-        futures = client.map(run_chunk, [config] * len(parts), [controller] * len(parts),
-                             parts, pure=False)
-        for f in as_completed(futures):  # type: ignore[no-untyped-call]
-            yield f.result()
+    # a lost scheduler is reported below in one line: not also as the client's reconnect
+    # tracebacks on stderr
+    client_log = logging.getLogger("distributed.client")
+    level = client_log.level
+    client_log.setLevel(logging.CRITICAL)
+    try:
+        with client:
+            futures = client.map(run_chunk, [config] * len(parts), [controller] * len(parts),
+                                 parts, pure=False)
+            for f in as_completed(futures):  # type: ignore[no-untyped-call]
+                yield f.result()
+    except (CommClosedError, concurrent.futures.CancelledError) as exc:
+        # the client notices a dead scheduler on a read (CommClosedError) or while it
+        # waits, as futures cancelled for "scheduler-connection-lost"
+        why = (str(exc).splitlines() or [type(exc).__name__])[0]
+        lost = isinstance(exc, CommClosedError) or "scheduler-connection-lost" in why
+        what = ("the connection to the Dask scheduler was lost during the sweep" if lost
+                else "a chunk of the sweep was cancelled on the cluster")
+        raise RuntimeError(f"--executor {address}: {what} ({why})") from None
+    finally:
+        client_log.setLevel(level)
 
 
 def execute(spec: SweepSpec, config: Config, executor: str = "local",

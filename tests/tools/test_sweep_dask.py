@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import json
+import socket
+import subprocess
+import sys
+import time
 
 import pytest
 
@@ -48,3 +52,41 @@ def test_no_scheduler_at_the_address_is_one_line(tmp_path, capsys):
                  "--executor", "tcp://127.0.0.1:9", "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "no Dask scheduler answers there" in err and err.count("\n") == 1
+
+
+def test_a_scheduler_lost_mid_sweep_is_one_line(tmp_path):
+    """kill -9 of the scheduler while the sweep waits on it: one line naming the executor
+    and the lost connection, rc 2 (not the client's reconnect tracebacks), at once."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler",
+                                  "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    sweep = None
+    try:
+        t_end = time.monotonic() + 60
+        while time.monotonic() < t_end:  # until it listens
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.1)
+        # no worker: the chunks wait on the scheduler
+        sweep = subprocess.Popen([sys.executable, "-m", "rtloop.tools.cli", "sweep",
+                                  "--controller", "pd", "--duration", "1", "--quiet",
+                                  "--executor", address, "--out", str(tmp_path)],
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(8)  # connected, the chunks submitted
+        assert sweep.poll() is None, sweep.communicate()
+        scheduler.kill()
+        _, err = sweep.communicate(timeout=60)
+    finally:
+        scheduler.kill()
+        if sweep is not None:
+            sweep.kill()
+    assert sweep.returncode == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(
+        f"rtloop sweep: error: --executor {address}: the connection to the Dask scheduler "
+        "was lost during the sweep"), err
